@@ -1,0 +1,367 @@
+"""Compiled inner loops of the KP and GLO-MAP models (numba, ``cache=True``, ``nogil``).
+
+Private: the public classes in :mod:`smaexp.models.kp` and :mod:`smaexp.models.glomap`
+validate their arguments and call these fast paths, which do not. Every array argument is a
+C-contiguous float64 array (one compiled signature per kernel); scalars are float64.
+
+KP memory layout: ``kappa`` is a full K x K array of which only the upper triangle
+(i <= j) is used; the lower triangle stays exactly zero. ``state[0]`` holds the previous input
+(``-inf`` after a reset, so that the first sample counts as rising).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+_JIT = dict(cache=True, nogil=True)
+
+
+# ----------------------------------------------------------------------------------------------
+# KP operators, eqs (13)-(17)
+# ----------------------------------------------------------------------------------------------
+
+@njit(**_JIT)
+def _ridge(x, inv_a):
+    """Ridge function r(x) = clip(x / a, 0, 1), eq. (14), with ``inv_a = 1 / a``."""
+    return min(max(x * inv_a, 0.0), 1.0)
+
+
+@njit(**_JIT)
+def _kp_advance(kappa, s, inv_a, state, u, rv):
+    """Advance every operator by one input sample, eq. (16); the caller checked u is finite.
+
+    Rising input: kappa_ij = max(kappa_ij, r(u - s_j)); falling: kappa_ij = min(kappa_ij,
+    r(u - s_i)); equal: unchanged. ``rv`` is scratch of length K.
+    """
+    K = s.shape[0]
+    prev = state[0]
+    if u > prev:
+        for j in range(K):
+            rv[j] = _ridge(u - s[j], inv_a)
+        for i in range(K):
+            for j in range(i, K):
+                k = kappa[i, j]
+                r = rv[j]
+                kappa[i, j] = k if k > r else r
+    elif u < prev:
+        for i in range(K):
+            r = _ridge(u - s[i], inv_a)
+            for j in range(i, K):
+                k = kappa[i, j]
+                kappa[i, j] = k if k < r else r
+    state[0] = u
+
+
+@njit(**_JIT)
+def _kp_output(kappa, theta):
+    """Model output sum_{i<=j} theta_ij kappa_ij, eq. (17)."""
+    K = kappa.shape[0]
+    y = 0.0
+    for i in range(K):
+        for j in range(i, K):
+            y += theta[i, j] * kappa[i, j]
+    return y
+
+
+@njit(**_JIT)
+def kp_step(kappa, theta, s, inv_a, state, u):
+    """One sample: advance the memory with u and return the output; NaN (memory kept) if u is
+    not finite."""
+    if not np.isfinite(u):
+        return np.nan
+    K = s.shape[0]
+    prev = state[0]
+    y = 0.0
+    if u > prev:
+        for i in range(K):
+            for j in range(i, K):
+                r = min(max((u - s[j]) * inv_a, 0.0), 1.0)
+                k = kappa[i, j]
+                k = k if k > r else r
+                kappa[i, j] = k
+                y += theta[i, j] * k
+    elif u < prev:
+        for i in range(K):
+            r = min(max((u - s[i]) * inv_a, 0.0), 1.0)
+            for j in range(i, K):
+                k = kappa[i, j]
+                k = k if k < r else r
+                kappa[i, j] = k
+                y += theta[i, j] * k
+    else:
+        for i in range(K):
+            for j in range(i, K):
+                y += theta[i, j] * kappa[i, j]
+    state[0] = u
+    return y
+
+
+@njit(**_JIT)
+def kp_run(kappa, theta, s, inv_a, state, u, out):
+    """Run the memory over a trajectory, writing each output into ``out``, eq. (17).
+
+    Output is NaN (memory kept) where the input is not finite.
+    """
+    K = s.shape[0]
+    rv = np.empty(K)
+    prev = state[0]
+    for n in range(u.shape[0]):
+        x = u[n]
+        if not np.isfinite(x):
+            out[n] = np.nan
+            continue
+        y = 0.0
+        if x > prev:
+            for j in range(K):
+                rv[j] = min(max((x - s[j]) * inv_a, 0.0), 1.0)
+            for i in range(K):
+                for j in range(i, K):
+                    k = kappa[i, j]
+                    r = rv[j]
+                    k = k if k > r else r
+                    kappa[i, j] = k
+                    y += theta[i, j] * k
+        elif x < prev:
+            for i in range(K):
+                r = min(max((x - s[i]) * inv_a, 0.0), 1.0)
+                for j in range(i, K):
+                    k = kappa[i, j]
+                    k = k if k < r else r
+                    kappa[i, j] = k
+                    y += theta[i, j] * k
+        else:
+            for i in range(K):
+                for j in range(i, K):
+                    y += theta[i, j] * kappa[i, j]
+        prev = x
+        out[n] = y
+    state[0] = prev
+
+
+@njit(**_JIT)
+def kp_regressors(kappa, s, inv_a, state, u, reg):
+    """Fill ``reg[n, :]`` with the upper-triangle kappa vector (eq. (20) order: row-major
+    over i <= j) after sample n. Rows of non-finite samples repeat the unchanged memory."""
+    K = s.shape[0]
+    rv = np.empty(K)
+    for n in range(u.shape[0]):
+        x = u[n]
+        if np.isfinite(x):
+            _kp_advance(kappa, s, inv_a, state, x, rv)
+        c = 0
+        for i in range(K):
+            for j in range(i, K):
+                reg[n, c] = kappa[i, j]
+                c += 1
+
+
+@njit(**_JIT)
+def _kp_adapt_one(kappa, theta, s, inv_a, state, u, y, dt_gamma, lower, upper, rv):
+    """One step of the normalized gradient law with projection, eqs. (25), (26), (29).
+
+    Advances the memory with u, then e = y - theta.kappa, theta += dt gamma e kappa /
+    (1 + kappa.kappa) and clips each weight to [lower, upper]. Returns the a-priori error e;
+    NaN (and no weight change) when u or y is not finite (a non-finite u also keeps the memory).
+    """
+    if not np.isfinite(u):
+        return np.nan
+    _kp_advance(kappa, s, inv_a, state, u, rv)
+    if not np.isfinite(y):
+        return np.nan
+    K = s.shape[0]
+    yh = 0.0
+    kk = 0.0
+    for i in range(K):
+        for j in range(i, K):
+            k = kappa[i, j]
+            yh += theta[i, j] * k
+            kk += k * k
+    e = y - yh
+    g = dt_gamma * e / (1.0 + kk)
+    if not np.isfinite(g):
+        return e
+    for i in range(K):
+        for j in range(i, K):
+            t = theta[i, j] + g * kappa[i, j]
+            lo = lower[i, j]
+            hi = upper[i, j]
+            t = lo if t < lo else t
+            t = hi if t > hi else t
+            if np.isfinite(t):
+                theta[i, j] = t
+    return e
+
+
+@njit(**_JIT)
+def kp_adapt_step(kappa, theta, s, inv_a, state, u, y, dt_gamma, lower, upper):
+    """Single-sample entry point of :func:`_kp_adapt_one`."""
+    rv = np.empty(s.shape[0])
+    return _kp_adapt_one(kappa, theta, s, inv_a, state, u, y, dt_gamma, lower, upper, rv)
+
+
+@njit(**_JIT)
+def kp_adapt(kappa, theta, s, inv_a, state, u, y, dt_gamma, lower, upper, errors,
+             record_every, history):
+    """The adaptive law over a trajectory; a-priori errors into ``errors``; if
+    ``record_every > 0`` the weights after every ``record_every``-th sample into ``history``."""
+    rv = np.empty(s.shape[0])
+    h = 0
+    for n in range(u.shape[0]):
+        errors[n] = _kp_adapt_one(kappa, theta, s, inv_a, state, u[n], y[n], dt_gamma,
+                                  lower, upper, rv)
+        if record_every > 0 and (n + 1) % record_every == 0:
+            history[h] = theta
+            h += 1
+
+
+# ----------------------------------------------------------------------------------------------
+# GLO-MAP, eqs (35)-(40)
+# ----------------------------------------------------------------------------------------------
+
+@njit(**_JIT)
+def _glo_weight(x):
+    """Weight function w(x) = 1 - x^2 (3 - 2|x|) on [-1, 1], zero outside (Table 2)."""
+    ax = abs(x)
+    if ax >= 1.0:
+        return 0.0
+    return 1.0 - x * x * (3.0 - 2.0 * ax)
+
+
+@njit(**_JIT)
+def _glo_locate(X, lo, inv_h, n_el):
+    """Element index l and local coordinate x in [0, 1] of the (clipped) global input X."""
+    g = (X - lo) * inv_h
+    if g < 0.0:
+        g = 0.0
+    if g > n_el:
+        g = float(n_el)
+    l = int(np.floor(g))
+    if l > n_el - 1:
+        l = n_el - 1
+    return l, g - l
+
+
+@njit(**_JIT)
+def _glo_local(x, P, thesis, vals):
+    """Fill vals[0:m] (left node) and vals[m:2m] (right node) with the products of weight and
+    basis, eq. (37); m = degree + 1. General form: right node uses local coordinate x - 1."""
+    m = P.shape[0]
+    wl = _glo_weight(x)
+    wr = _glo_weight(x - 1.0)
+    xr = x if thesis else x - 1.0
+    for k in range(m):
+        pl = 0.0
+        pr = 0.0
+        for q in range(m - 1, -1, -1):
+            pl = pl * x + P[k, q]
+            pr = pr * xr + P[k, q]
+        vals[k] = wl * pl
+        vals[m + k] = wr * pr
+
+
+@njit(**_JIT)
+def glo_features(X, lo, inv_h, n_el, P, thesis, out):
+    """Feature matrix W (eq. (37)) per sample into ``out`` (zeroed by the caller); rows of
+    non-finite samples are NaN."""
+    m = P.shape[0]
+    vals = np.empty(2 * m)
+    for n in range(X.shape[0]):
+        x = X[n]
+        if not np.isfinite(x):
+            for c in range(out.shape[1]):
+                out[n, c] = np.nan
+            continue
+        l, xl = _glo_locate(x, lo, inv_h, n_el)
+        _glo_local(xl, P, thesis, vals)
+        for c in range(2 * m):
+            out[n, l * m + c] = vals[c]
+
+
+@njit(**_JIT)
+def glo_predict(X, lo, inv_h, n_el, P, thesis, C, out):
+    """Network output C.W (eq. (37)) per sample; NaN where the input is not finite."""
+    m = P.shape[0]
+    vals = np.empty(2 * m)
+    for n in range(X.shape[0]):
+        x = X[n]
+        if not np.isfinite(x):
+            out[n] = np.nan
+            continue
+        l, xl = _glo_locate(x, lo, inv_h, n_el)
+        _glo_local(xl, P, thesis, vals)
+        y = 0.0
+        b = l * m
+        for c in range(2 * m):
+            y += C[b + c] * vals[c]
+        out[n] = y
+
+
+@njit(**_JIT)
+def _glo_adapt_one(x, y, lo, inv_h, n_el, P, thesis, C, dt, gain, G, vals, upd):
+    """One step of the gradient law, eqs. (38)-(40): eps = (y - C.W) / (1 + W.W),
+    C += dt Gamma eps W. ``G`` is the gain matrix, or empty (0 x 0) to use scalar ``gain``.
+    Returns the a-priori error y - C.W; NaN (no update) when x or y is not finite."""
+    if not (np.isfinite(x) and np.isfinite(y)):
+        return np.nan
+    m = P.shape[0]
+    l, xl = _glo_locate(x, lo, inv_h, n_el)
+    _glo_local(xl, P, thesis, vals)
+    b = l * m
+    yh = 0.0
+    ww = 0.0
+    for c in range(2 * m):
+        v = vals[c]
+        yh += C[b + c] * v
+        ww += v * v
+    e = y - yh
+    eps = e / (1.0 + ww)
+    if not np.isfinite(eps):
+        return e
+    nc = C.shape[0]
+    if G.shape[0] == 0:
+        g = dt * gain * eps
+        for c in range(2 * m):
+            t = C[b + c] + g * vals[c]
+            if np.isfinite(t):
+                C[b + c] = t
+    else:
+        g = dt * eps
+        for r in range(nc):
+            acc = 0.0
+            for c in range(2 * m):
+                acc += G[r, b + c] * vals[c]
+            upd[r] = C[r] + g * acc
+        ok = True
+        for r in range(nc):
+            if not np.isfinite(upd[r]):
+                ok = False
+        if ok:
+            for r in range(nc):
+                C[r] = upd[r]
+    return e
+
+
+@njit(**_JIT)
+def glo_adapt_step(x, y, lo, inv_h, n_el, P, thesis, C, dt, gain, G):
+    """Single-sample entry point of :func:`_glo_adapt_one`."""
+    m = P.shape[0]
+    vals = np.empty(2 * m)
+    upd = np.empty(C.shape[0])
+    return _glo_adapt_one(x, y, lo, inv_h, n_el, P, thesis, C, dt, gain, G, vals, upd)
+
+
+@njit(**_JIT)
+def glo_adapt(X, Y, lo, inv_h, n_el, P, thesis, C, dt, gain, G, errors, record_every, history):
+    """The gradient law over a trajectory; a-priori errors into ``errors``; coefficients after
+    every ``record_every``-th sample into ``history`` when ``record_every > 0``."""
+    m = P.shape[0]
+    vals = np.empty(2 * m)
+    upd = np.empty(C.shape[0])
+    h = 0
+    for n in range(X.shape[0]):
+        errors[n] = _glo_adapt_one(X[n], Y[n], lo, inv_h, n_el, P, thesis, C, dt, gain, G,
+                                   vals, upd)
+        if record_every > 0 and (n + 1) % record_every == 0:
+            history[h] = C
+            h += 1
