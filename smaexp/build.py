@@ -1,0 +1,89 @@
+"""From a validated spec to live components. The only place that reads files a spec refers to
+(reference tables, model files, recorded runs), so that components stay free of I/O."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from . import signals
+from .datafiles import column, read_table
+from .errors import DataFileError, SmaexpError
+from .protocols import Channel
+from .run.runner import channels_of
+from .safety import Safety
+from .spec import LoadedSpec
+from .spec import reference as ref_spec
+
+
+@dataclass
+class Built:
+    reference: signals.Signal
+    reference_values: np.ndarray
+    plant: Any
+    controller: Any
+    safety: Safety
+    channels: list[Channel]
+    tracks: str            # the channel the reference is compared with
+    reference_unit: str
+
+
+def resolve_path(loaded: LoadedSpec, file: str) -> Path:
+    p = Path(file).expanduser()
+    return p if p.is_absolute() else (loaded.base_dir / p)
+
+
+def build_reference(cfg, loaded: LoadedSpec, path: tuple = ("reference",)) -> signals.Signal:
+    if isinstance(cfg, ref_spec.SumRef):
+        return signals.Sum([build_reference(c, loaded, path + ("components", i))
+                            for i, c in enumerate(cfg.components)])
+    if isinstance(cfg, ref_spec.TableRef):
+        file = resolve_path(loaded, cfg.file)
+        try:
+            df = read_table(file)
+            t = column(df, cfg.time_column, file)
+            v = column(df, cfg.value_column, file)
+            return signals.Table(time=t, value=v, start=cfg.start)
+        except (DataFileError, ValueError) as exc:
+            msg = exc.message if isinstance(exc, SmaexpError) else str(exc)
+            raise loaded.error(f"reference table {file}: {msg}", path + ("file",)) from None
+    return cfg.make()
+
+
+def build_plant(cfg, loaded: LoadedSpec, path: tuple = ("plant",)):
+    try:
+        return cfg.make(loaded=loaded, path=path)
+    except SmaexpError:
+        raise
+    except ValueError as exc:
+        raise loaded.error(str(exc), path) from None
+
+
+def build_controller(cfg, loaded: LoadedSpec, plant, path: tuple = ("controller",)):
+    make = getattr(cfg, "make_for", None)
+    try:
+        return make(plant=plant, loaded=loaded, path=path) if make else cfg.make()
+    except SmaexpError:
+        raise
+    except ValueError as exc:
+        raise loaded.error(str(exc), path) from None
+
+
+def build(loaded: LoadedSpec) -> Built:
+    spec = loaded.spec
+    reference = build_reference(spec.reference, loaded)
+    t = np.arange(spec.n_steps, dtype=np.float64) * spec.dt
+    values = np.asarray(reference(t), dtype=np.float64)
+    if not np.all(np.isfinite(values)):
+        raise loaded.error("reference is not finite over the run's duration", ("reference",))
+    plant = build_plant(spec.plant, loaded)
+    controller = build_controller(spec.controller, loaded, plant)
+    safety = Safety(**spec.safety.kwargs())
+    unit = type(spec.controller).reference_unit
+    channels = channels_of(unit, plant, controller)
+    return Built(reference=reference, reference_values=values, plant=plant, controller=controller,
+                 safety=safety, channels=channels, tracks=type(spec.controller).tracks,
+                 reference_unit=unit)

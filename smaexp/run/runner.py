@@ -1,0 +1,189 @@
+"""The fixed-step loop: reference -> controller -> safety -> plant -> sinks.
+
+Timing convention (zero-order hold): row ``k`` of the dataset holds, at ``t_k = k dt``, the
+reference ``r(t_k)``, the measurement taken at ``t_k`` (from ``reset`` for k = 0, else from the
+previous plant step), and the command computed from them, which the plant then applies over
+``[t_k, t_k + dt)``. A run of ``duration`` has ``n = round(duration / dt)`` rows.
+
+Cost: the loop body is plain Python; plants and controllers return fresh dicts, which the loop
+keeps and turns into column arrays once per block (cheaper than per-sample appends). Blocks go
+to the sinks every ``block_rows`` steps and at least every ``max_block_wall_s`` of wall time.
+"""
+
+from __future__ import annotations
+
+import math
+import signal
+import threading
+import time
+from dataclasses import dataclass, field
+from typing import Any, Callable, Mapping, Sequence
+
+import numpy as np
+
+from ..protocols import Channel, Controller, Plant, Sink
+
+TIME = Channel("t", "s", "time", "time since the start of the run")
+REFERENCE = Channel("reference", "", "reference", "the reference signal the controller tracks")
+VOLTAGE = Channel("voltage", "V", "command", "voltage applied to the wire (after safety)")
+
+
+@dataclass
+class LoopResult:
+    """How the loop ended. ``terminated`` (a trip, an interrupt) and truncated (the spec's
+    duration reached) are kept apart, as Gymnasium does."""
+
+    status: str                      # completed | aborted | failed
+    reason: str | None
+    n_steps: int
+    wall_s: float
+    trip: dict[str, Any] | None = None
+    interrupt: str | None = None
+    sink_problems: list[str] = field(default_factory=list)
+
+    @property
+    def real_time_factor(self) -> float:
+        return (self.n_steps * self._dt / self.wall_s) if self.wall_s > 0 else math.inf
+
+    _dt: float = 0.0
+
+
+class StopFlag:
+    """Set from a signal handler; read by the loop once per step."""
+
+    def __init__(self) -> None:
+        self.signal: str | None = None
+        self.count = 0
+
+    def set(self, name: str) -> None:
+        self.count += 1
+        self.signal = self.signal or name
+
+
+class interrupts:
+    """Context manager: SIGINT/SIGTERM ask the loop to stop after the current step.
+
+    A second signal raises ``KeyboardInterrupt`` so the caller skips the rest of the cleanup
+    (the part files already written stay readable).
+    """
+
+    def __init__(self, flag: StopFlag):
+        self.flag = flag
+        self._old: dict[int, Any] = {}
+
+    def _handler(self, signum, frame):
+        name = signal.Signals(signum).name
+        self.flag.set(name)
+        if self.flag.count >= 2:
+            raise KeyboardInterrupt(name)
+
+    def __enter__(self):
+        if threading.current_thread() is threading.main_thread():
+            for s in (signal.SIGINT, signal.SIGTERM):
+                self._old[s] = signal.signal(s, self._handler)
+        return self.flag
+
+    def __exit__(self, *exc):
+        for s, h in self._old.items():
+            signal.signal(s, h)
+        return False
+
+
+def channels_of(reference_unit: str, plant: Plant, controller: Controller) -> list[Channel]:
+    """The dataset's columns: t, reference, the plant's, voltage, then the controller's extras."""
+    ref = Channel(REFERENCE.name, reference_unit, REFERENCE.role, REFERENCE.description)
+    chans = [TIME, ref, *plant.channels, VOLTAGE, *controller.channels]
+    names = [c.name for c in chans]
+    dup = {n for n in names if names.count(n) > 1}
+    if dup:
+        raise ValueError(f"channel names collide: {sorted(dup)}")
+    return chans
+
+
+def run_loop(*, reference: np.ndarray, dt: float, plant: Plant, controller: Controller,
+             safety: Any, sinks: Sequence[Sink], channels: Sequence[Channel], seed: int | None,
+             stop: StopFlag | None = None, block_rows: int = 1000, max_block_wall_s: float = 0.1,
+             on_block: Callable[[int, int], None] | None = None) -> LoopResult:
+    """Run ``len(reference)`` steps. Sinks must already be open; the caller closes them.
+
+    ``safety.check(t, meas, voltage) -> voltage`` may return 0 and set ``safety.trip``; the trip
+    ends the run (aborted) after the zero-voltage row has been recorded.
+    """
+    n = len(reference)
+    ref = reference.tolist()
+    stop = stop or StopFlag()
+    plant_names = [c.name for c in plant.channels]
+    ctrl_names = ["voltage"] + [c.name for c in controller.channels]
+
+    meas = plant.reset(seed=seed)
+    controller.reset()
+    check = safety.check if safety is not None else None
+
+    metas: list[dict] = []
+    cmds: list[dict] = []
+    status, reason, interrupt = "completed", None, None
+    k0 = 0
+    k = 0
+    t_start = time.perf_counter()
+    t_block = t_start
+    block = max(1, int(block_rows))
+    step_c = controller.step
+    step_p = plant.step
+    try:
+        while k < n:
+            t = k * dt
+            cmd = step_c(t, ref[k], meas, dt)
+            if check is not None:
+                v = check(t, meas, cmd["voltage"])
+                if v != cmd["voltage"]:
+                    cmd = dict(cmd)
+                    cmd["voltage"] = v
+            metas.append(meas)
+            cmds.append(cmd)
+            k += 1
+            if check is not None and safety.trip is not None:
+                status, reason = "aborted", safety.trip["reason"]
+                break
+            if stop.signal is not None:
+                status, reason, interrupt = "aborted", f"interrupted by {stop.signal}", stop.signal
+                break
+            meas = step_p(cmd["voltage"], dt)
+            if k - k0 >= block:
+                now = time.perf_counter()
+                _emit(sinks, k0, k, dt, ref, metas, cmds, plant_names, ctrl_names)
+                metas, cmds, k0 = [], [], k
+                t_block = now
+                if on_block is not None:
+                    on_block(k, n)
+            elif (k & 63) == 0 and time.perf_counter() - t_block >= max_block_wall_s:
+                _emit(sinks, k0, k, dt, ref, metas, cmds, plant_names, ctrl_names)
+                metas, cmds, k0 = [], [], k
+                t_block = time.perf_counter()
+                if on_block is not None:
+                    on_block(k, n)
+    except KeyboardInterrupt as exc:
+        status, reason, interrupt = "aborted", f"interrupted by {exc or 'SIGINT'} (cleanup skipped)", str(exc) or "SIGINT"
+        # what is buffered in memory is still handed over below
+    except Exception as exc:  # a component failed: the run failed, the data so far is kept
+        status, reason = "failed", f"{type(exc).__name__}: {exc}"
+    wall = time.perf_counter() - t_start
+    if k > k0:
+        _emit(sinks, k0, k, dt, ref, metas, cmds, plant_names, ctrl_names)
+    res = LoopResult(status=status, reason=reason, n_steps=k, wall_s=wall,
+                     trip=getattr(safety, "trip", None), interrupt=interrupt)
+    res._dt = dt
+    return res
+
+
+def _emit(sinks, k0, k1, dt, ref, metas, cmds, plant_names, ctrl_names) -> None:
+    k1 = k0 + min(len(metas), len(cmds), k1 - k0)  # an interrupt may land between two appends
+    metas, cmds = metas[:k1 - k0], cmds[:k1 - k0]
+    steps = np.arange(k0, k1, dtype=np.int64)
+    block: dict[str, np.ndarray] = {"t": steps * dt, "reference": np.asarray(ref[k0:k1], dtype=np.float64)}
+    for name in plant_names:
+        block[name] = np.array([m[name] for m in metas], dtype=np.float64)
+    for name in ctrl_names:
+        block[name] = np.array([c[name] for c in cmds], dtype=np.float64)
+    block["step"] = steps
+    for s in sinks:
+        s.write(block)

@@ -1,0 +1,180 @@
+"""One run from start to finish: build, open the run folder, loop, close, score, record.
+
+Everything a user can get wrong is checked before the run folder exists (spec, files it names,
+the data folder, viewers to reach), so a bad input never leaves a folder that looks like a run.
+"""
+
+from __future__ import annotations
+
+import os
+import socket
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from .. import __version__
+from ..analysis import metrics as metrics_mod
+from ..build import Built, build
+from ..errors import SmaexpError
+from ..spec import LoadedSpec
+from . import provenance, store
+from .files import atomic_write_text
+from .runner import LoopResult, StopFlag, interrupts, run_loop
+
+
+@dataclass
+class RunOutcome:
+    run_id: str
+    run_dir: Path
+    meta: dict
+    result: LoopResult
+
+
+def tracking_metrics(table, tracks: str, reference_unit: str) -> dict[str, Any]:
+    """Metrics of a finished run, computed from its stored dataset (so they match the file)."""
+    cols = table.column_names
+    if tracks not in cols or table.num_rows < 2:
+        return {}
+    t = table.column("t").to_numpy()
+    r = table.column("reference").to_numpy()
+    y = table.column(tracks).to_numpy()
+    out = {"tracks": tracks, "unit": reference_unit}
+    out.update(metrics_mod.summary(t, r, y))
+    return out
+
+
+def execute(loaded: LoadedSpec, data_root: str | os.PathLike, *, rerun: list[str] | None = None,
+            on_block: Callable[[int, int], None] | None = None,
+            built: Built | None = None) -> RunOutcome:
+    spec = loaded.spec
+    built = built or build(loaded)
+    store.prepare_data_root(data_root)
+
+    targets_spec = list(spec.outputs.rerun) + list(rerun or [])
+    stream_mod = None
+    if targets_spec:
+        from . import stream as stream_mod  # rerun is imported only when asked for
+    run_id, run_dir = store.new_run_dir(data_root, spec.name)
+    targets = []
+    if stream_mod is not None:
+        try:
+            targets = stream_mod.parse_rerun_targets(targets_spec, run_dir)
+            stream_mod.preflight(targets)
+        except BaseException:
+            _remove_empty(run_dir)
+            raise
+
+    resolved = loaded.resolved_yaml()
+    atomic_write_text(run_dir / store.SPEC, resolved)
+    meta: dict[str, Any] = {
+        "run_id": run_id,
+        "name": spec.name,
+        "description": spec.description,
+        "status": "running",
+        "reason": None,
+        "start_time": store.now_iso(),
+        "end_time": None,
+        "seed": spec.seed,
+        "spec_file": str(loaded.path) if loaded.path else None,
+        "spec_hash": provenance.spec_hash(resolved),
+        "overrides": loaded.overrides,
+        "duration_s": spec.duration,
+        "dt_s": spec.dt,
+        "plant": spec.plant.kind,
+        "controller": spec.controller.kind,
+        "reference": spec.reference.kind,
+        "tracks": built.tracks,
+        "smaexp_version": __version__,
+        "environment": provenance.environment(),
+        "process": {"pid": os.getpid(), "host": socket.gethostname()},
+        "heartbeat_unix": time.time(),
+        "n_samples": 0,
+        "columns": {c.name: {"unit": c.unit, "role": c.role, "description": c.description}
+                    for c in built.channels},
+    }
+    store.write_meta(run_dir, meta)
+
+    def heartbeat(sink: store.ParquetSink) -> None:
+        meta["heartbeat_unix"] = time.time()
+        meta["n_samples"] = sink.rows_written
+        store.write_meta(run_dir, meta)
+
+    parquet = store.ParquetSink(run_dir, flush_interval_s=spec.outputs.flush_interval_s, on_flush=heartbeat)
+    parquet.open(run_id, built.channels, meta)
+    sinks: list[Any] = [parquet]
+    if targets:
+        viewer = stream_mod.RerunSink(targets)
+        viewer.open(run_id, built.channels, meta)
+        sinks.append(viewer)
+    attach = getattr(built.controller, "attach_viewer", None)
+    if attach is not None and len(sinks) > 1:
+        attach(sinks[1])
+
+    flag = StopFlag()
+    result: LoopResult | None = None
+    try:
+        with interrupts(flag):
+            result = run_loop(reference=built.reference_values, dt=spec.dt, plant=built.plant,
+                              controller=built.controller, safety=built.safety, sinks=sinks,
+                              channels=built.channels, seed=spec.seed, stop=flag, on_block=on_block)
+            _close(run_dir, meta, built, sinks, result, skip_compact=flag.count >= 2)
+    except KeyboardInterrupt:
+        # a second signal during cleanup: keep what is on disk (parts stay readable), say so
+        parquet_rows = parquet.rows_written
+        meta.update(status="aborted", end_time=store.now_iso(), n_samples=parquet_rows,
+                    reason=(result.reason if result else "interrupted") + "; cleanup skipped by a second signal")
+        store.write_meta(run_dir, meta)
+        result = result or LoopResult("aborted", meta["reason"], parquet_rows, 0.0)
+    return RunOutcome(run_id=run_id, run_dir=run_dir, meta=meta, result=result)
+
+
+def _close(run_dir: Path, meta: dict, built: Built, sinks: list, result: LoopResult, skip_compact: bool) -> None:
+    problems: list[str] = []
+    for s in sinks[1:]:  # display sinks fail softly
+        try:
+            s.close(result.status)
+        except Exception as exc:  # noqa: BLE001 - recorded, never fatal
+            problems.append(f"{type(s).__name__}: {exc}")
+        problems.extend(getattr(s, "problems", []))
+    parquet = sinks[0]
+    finalize = getattr(built.controller, "finalize", None)
+    artifacts = {}
+    if finalize is not None and result.status != "failed":
+        try:
+            artifacts = finalize(run_dir=run_dir, run_id=meta["run_id"]) or {}
+        except SmaexpError:
+            raise
+        except Exception as exc:  # noqa: BLE001
+            problems.append(f"saving the controller's model failed: {exc}")
+    if skip_compact:
+        parquet.flush()
+    else:
+        parquet.close(result.status)
+    table = store.read_signals_table(run_dir)
+    meta.update({
+        "status": result.status,
+        "reason": result.reason,
+        "end_time": store.now_iso(),
+        "n_samples": table.num_rows,
+        "trip": result.trip,
+        "interrupt": result.interrupt,
+        "loop": {"wall_s": round(result.wall_s, 6), "steps": result.n_steps,
+                 "steps_per_s": round(result.n_steps / result.wall_s, 1) if result.wall_s > 0 else None,
+                 "real_time_factor": round(result.real_time_factor, 2) if result.wall_s > 0 else None,
+                 "voltage_clamped_steps": getattr(built.safety, "clamped", 0)},
+        "streaming": {"problems": problems} if problems or len(sinks) > 1 else None,
+        "artifacts": artifacts or None,
+        "heartbeat_unix": time.time(),
+    })
+    meta["metrics"] = tracking_metrics(table, built.tracks, built.reference_unit)
+    store.write_meta(run_dir, meta)
+
+
+def _remove_empty(run_dir: Path) -> None:
+    try:
+        run_dir.rmdir()
+    except OSError:
+        pass

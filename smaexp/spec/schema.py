@@ -1,0 +1,66 @@
+"""The schema of an experiment spec (pydantic). Every section rejects unknown keys."""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from pydantic import Field, field_validator, model_validator
+
+from .base import Section
+from .controller import Controller
+from .plant import Plant
+from .reference import Reference
+
+
+class SafetySection(Section):
+    """Interlocks; see :mod:`smaexp.safety` for what each one does. ``null`` disables one."""
+    max_voltage_v: float = Field(10.0, gt=0)
+    max_temperature_c: float = 120.0
+    max_current_a: float | None = Field(2.5, gt=0)
+    max_power_w: float | None = Field(20.0, gt=0)
+    displacement_min_mm: float | None = -5.0
+    displacement_max_mm: float | None = 25.0
+    sensor_range_c: tuple[float, float] | None = (-40.0, 400.0)
+    stuck_s: float | None = Field(2.0, gt=0)
+    stuck_dv_v: float = Field(0.1, ge=0)
+    max_temperature_jump_c: float | None = Field(20.0, gt=0)
+    max_displacement_jump_mm: float | None = Field(5.0, gt=0)
+
+
+class OutputsSection(Section):
+    """Where the run goes besides its Parquet dataset."""
+    rerun: list[str] = Field(default_factory=list, description="save[=PATH] | spawn | connect[=URL]")
+    flush_interval_s: float = Field(1.0, gt=0, le=60, description="wall seconds between dataset flushes")
+    weights_every_s: float = Field(0.1, gt=0, description="simulated seconds between stored model weights")
+
+    @field_validator("rerun", mode="before")
+    @classmethod
+    def _one_or_many(cls, v):
+        return [v] if isinstance(v, str) else v
+
+
+class Spec(Section):
+    """One experiment: a reference, a plant, a controller, safety limits and outputs."""
+    name: str = Field(min_length=1)
+    description: str = ""
+    seed: int = 0
+    duration: float = Field(gt=0, description="s")
+    dt: float = Field(gt=0, le=1.0, description="s")
+    reference: Reference
+    plant: Plant
+    controller: Controller
+    safety: SafetySection = Field(default_factory=SafetySection)
+    outputs: OutputsSection = Field(default_factory=OutputsSection)
+
+    @model_validator(mode="after")
+    def _steps(self):
+        n = self.duration / self.dt
+        if n < 1:
+            raise ValueError(f"duration ({self.duration} s) is shorter than one step dt ({self.dt} s)")
+        if n > 5e8:
+            raise ValueError(f"duration/dt = {n:.3g} steps is more than 5e8")
+        return self
+
+    @property
+    def n_steps(self) -> int:
+        return int(round(self.duration / self.dt))
