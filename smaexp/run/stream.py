@@ -1,0 +1,555 @@
+"""Live streaming and recordings for the Rerun viewer (rerun-sdk 0.41).
+
+:class:`RerunSink` meets :class:`smaexp.protocols.Sink`: it sends each block of rows with
+``send_columns`` (never one ``log`` per sample) on two timelines, ``time`` (a duration, ns)
+and ``step`` (a sequence), to any mix of targets:
+
+* ``save[=PATH]``   a ``.rrd`` file (default ``<run_dir>/recording.rrd``);
+* ``spawn``         a local viewer started for the run (needs a display);
+* ``connect[=URL]`` a viewer or server already listening (default
+  ``rerun+http://127.0.0.1:9876/proxy``).
+
+The file and the live viewers get separate recording streams with the same recording id, so a
+viewer that goes away never costs the saved recording. The sink only displays: an exception in
+``write``/``close`` (viewer gone, disk full) is caught, that stream stops and the failure is
+appended to ``problems`` (for meta.json); the run goes on. What can be known before the run is
+checked by :func:`preflight`, which raises :class:`~smaexp.errors.StreamError` with one line.
+The SDK itself cannot tell: connecting to a dead URL blocks ~5 s and drops the data silently,
+and a viewer killed mid-stream raises nothing, so the sink probes live ports with a plain socket.
+
+:func:`write_recording` turns a stored dataset into a recording with the same paths and
+blueprint (for ``smaexp view`` of runs made without Rerun and of imported hardware runs).
+Entity paths and the blueprint are in :mod:`smaexp.run.blueprint`.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import socket
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Iterable, Literal, Mapping, Sequence
+from urllib.parse import urlsplit
+
+import numpy as np
+import rerun as rr
+
+from ..errors import DataFileError, StreamError, UsageError
+from ..protocols import Channel
+from .blueprint import (ERROR_PATH, INDEX_COLUMNS, LOOP_PATH, PREDICTION_PATH, WEIGHTS_PATH,
+                        default_blueprint, entity_path)
+
+if TYPE_CHECKING:
+    import pandas as pd
+
+APPLICATION_ID = "smaexp"
+DEFAULT_URL = "rerun+http://127.0.0.1:9876/proxy"
+DEFAULT_SPAWN_PORT = 9876
+RECORDING_NAME = "recording.rrd"
+_SCHEMES = {"rerun": 443, "rerun+http": 80, "rerun+https": 443}
+_OPTION = "--rerun"
+_SAVE_HINT = "use --rerun save (open the .rrd later with `rerun FILE`)"
+
+
+# ------------------------------------------------------------------------------------- targets
+
+@dataclass(frozen=True)
+class Target:
+    """Where a recording goes: ``kind`` is ``save`` (``path``), ``spawn`` (local viewer on
+    ``port``) or ``connect`` (``url``)."""
+
+    kind: Literal["save", "spawn", "connect"]
+    path: Path | None = None
+    url: str | None = None
+    port: int = DEFAULT_SPAWN_PORT
+
+    @property
+    def is_live(self) -> bool:
+        return self.kind != "save"
+
+    @property
+    def grpc_url(self) -> str:
+        """The gRPC URL a live target streams to."""
+        if self.kind == "connect":
+            return self.url or DEFAULT_URL
+        if self.kind == "spawn":
+            return f"rerun+http://127.0.0.1:{self.port}/proxy"
+        raise ValueError("a save target has no URL")
+
+    def __str__(self) -> str:
+        if self.kind == "save":
+            return f"save={self.path}"
+        if self.kind == "connect":
+            return f"connect={self.grpc_url}"
+        return "spawn"
+
+
+def _normalize_url(value: str) -> str:
+    """``host:port`` becomes ``rerun+http://host:port/proxy``; full URLs are checked."""
+    url = value if "://" in value else f"rerun+http://{value}/proxy"
+    try:
+        parts = urlsplit(url)
+        parts.port  # noqa: B018 - raises ValueError on a bad port
+    except ValueError as exc:
+        raise UsageError(f"connect URL {value!r} is malformed ({exc})", key=_OPTION) from None
+    if parts.scheme not in _SCHEMES or not parts.hostname or parts.path.rstrip("/") != "/proxy":
+        raise UsageError(f"connect URL {value!r}: expected rerun+http://HOST:PORT/proxy "
+                         "(or rerun://, rerun+https://), or HOST:PORT", key=_OPTION)
+    return url
+
+
+def _host_port(url: str) -> tuple[str, int]:
+    parts = urlsplit(url)
+    return parts.hostname or "127.0.0.1", parts.port or _SCHEMES.get(parts.scheme, 80)
+
+
+def parse_rerun_targets(values: Sequence[str], run_dir: Path) -> list[Target]:
+    """Targets of the repeatable CLI option ``--rerun save[=PATH] | spawn | connect[=URL]``.
+
+    ``save`` defaults to ``<run_dir>/recording.rrd``; ``connect`` to
+    ``rerun+http://127.0.0.1:9876/proxy`` and accepts ``HOST:PORT`` as a shorthand.
+    Unknown kinds, empty values and duplicates raise :class:`~smaexp.errors.UsageError`.
+    """
+    targets: list[Target] = []
+    for raw in values:
+        kind, sep, arg = raw.strip().partition("=")
+        kind, arg = kind.strip().lower(), arg.strip()
+        if kind == "save":
+            if sep and not arg:
+                raise UsageError("save= needs a path, e.g. save=run.rrd (or plain save)", key=_OPTION)
+            target = Target("save", path=Path(arg) if arg else Path(run_dir) / RECORDING_NAME)
+        elif kind == "spawn":
+            if sep:
+                raise UsageError(f"spawn takes no value, got {raw!r}", key=_OPTION)
+            target = Target("spawn")
+        elif kind == "connect":
+            if sep and not arg:
+                raise UsageError("connect= needs a URL, e.g. connect=rerun+http://HOST:9876/proxy "
+                                 "(or plain connect)", key=_OPTION)
+            target = Target("connect", url=_normalize_url(arg) if arg else DEFAULT_URL)
+        else:
+            raise UsageError(f"unknown value {raw!r}; expected save[=PATH], spawn or connect[=URL]",
+                             key=_OPTION)
+        if target in targets:
+            raise UsageError(f"{raw!r} given twice", key=_OPTION)
+        targets.append(target)
+    return targets
+
+
+# ----------------------------------------------------------------------------------- preflight
+
+def find_rerun_executable() -> str | None:
+    """The ``rerun`` viewer binary: beside ``sys.executable`` first (a venv not activated),
+    then on PATH; None if neither."""
+    beside = os.path.join(os.path.dirname(sys.executable), "rerun")
+    if os.path.isfile(beside) and os.access(beside, os.X_OK):
+        return beside
+    return shutil.which("rerun")
+
+
+def has_display() -> bool:
+    """True if a local window can open (``DISPLAY`` or ``WAYLAND_DISPLAY`` is set)."""
+    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+
+
+def is_listening(host: str, port: int, timeout_s: float = 0.5) -> bool:
+    """True if a TCP connection to ``host:port`` succeeds within ``timeout_s`` seconds."""
+    try:
+        socket.create_connection((host, port), timeout=timeout_s).close()
+        return True
+    except OSError:
+        return False
+
+
+def preflight(targets: Iterable[Target], *, timeout_s: float = 0.5) -> None:
+    """Check, before the run, what would otherwise fail silently or hang in the SDK.
+
+    Raises :class:`~smaexp.errors.StreamError` (one line, with a suggestion) when ``spawn`` is
+    asked with no display or no ``rerun`` executable, when nothing listens at a ``connect``
+    URL's host:port (a plain socket probe, at most ``timeout_s`` s), or when a ``save`` path is
+    a directory.
+    """
+    for t in targets:
+        if t.kind == "save":
+            if t.path is not None and t.path.is_dir():
+                raise StreamError(f"save path {t.path} is a directory; expected a .rrd file path",
+                                  key=_OPTION)
+        elif t.kind == "spawn":
+            if not has_display():
+                raise StreamError("spawn needs a display but neither DISPLAY nor WAYLAND_DISPLAY "
+                                  f"is set; {_SAVE_HINT}, or connect=URL to a viewer elsewhere",
+                                  key=_OPTION)
+            if find_rerun_executable() is None:
+                raise StreamError("spawn needs the `rerun` viewer executable, found neither beside "
+                                  f"{sys.executable} nor on PATH; install rerun-sdk there or "
+                                  f"{_SAVE_HINT}", key=_OPTION)
+        elif t.kind == "connect":
+            host, port = _host_port(t.grpc_url)
+            if not is_listening(host, port, timeout_s):
+                raise StreamError(f"nothing listens at {host}:{port} ({t.grpc_url}); start a viewer "
+                                  f"there (rerun --port {port}) or {_SAVE_HINT}", key=_OPTION)
+
+
+# ---------------------------------------------------------------------------------------- sink
+
+def _flat_meta(meta: Mapping[str, object], prefix: str = "") -> dict[str, Any]:
+    """Meta as AnyValues fields: scalars kept, nested mappings flattened to dotted keys,
+    anything else as JSON text."""
+    out: dict[str, Any] = {}
+    for key, value in meta.items():
+        name = f"{prefix}{key}"
+        if value is None:
+            continue
+        if isinstance(value, (bool, int, float, str)):
+            out[name] = value
+        elif isinstance(value, Mapping):
+            out.update(_flat_meta(value, prefix=f"{name}."))
+        else:
+            out[name] = json.dumps(value, default=str)
+    return out
+
+
+def _meta_markdown(run_id: str, channels: Sequence[Channel], meta: Mapping[str, object]) -> str:
+    lines = [f"# Run {run_id}", "", "| key | value |", "|---|---|"]
+    lines += [f"| {k} | {v} |" for k, v in _flat_meta(meta).items()]
+    lines += ["", "| channel | unit | role | path | description |", "|---|---|---|---|---|"]
+    lines += [f"| {c.name} | {c.unit} | {c.role} | {entity_path(c.name, c.role)} | {c.description} |"
+              for c in channels if c.name not in INDEX_COLUMNS]
+    return "\n".join(lines)
+
+
+def _ns(t_s: np.ndarray) -> np.ndarray:
+    """Seconds to ``timedelta64[ns]``, rounded (a float duration column would truncate)."""
+    return np.round(np.asarray(t_s, dtype=np.float64) * 1e9).astype(np.int64).astype("timedelta64[ns]")
+
+
+class _Stream:
+    """One recording stream and the live ports it depends on."""
+
+    def __init__(self, label: str, rec: rr.RecordingStream, ports: list[tuple[str, int]]):
+        self.label = label
+        self.rec = rec
+        self.ports = ports
+
+
+class RerunSink:
+    """A display-only :class:`~smaexp.protocols.Sink` that streams a run to Rerun.
+
+    Parameters (stored unchanged):
+
+    targets
+        :class:`Target` list (see :func:`parse_rerun_targets`); call :func:`preflight` first.
+    loop_period_s
+        One (temperature, displacement) point per this many seconds of run time on
+        ``hysteresis/loop`` (s, > 0; default 0.01, i.e. one point per 10 ms).
+    flush_interval_s
+        At most this much wall time between non-blocking flushes, so a live viewer stays live
+        (s, > 0; default 0.05).
+    probe_interval_s, probe_timeout_s
+        How often (wall s) live ports are probed, and how long a probe may take (s).
+    close_timeout_s
+        Longest wait for the final flush of each stream at ``close`` (s).
+
+    After a run, ``problems`` lists what went wrong (empty if nothing did).
+    """
+
+    def __init__(self, targets: Sequence[Target], *, loop_period_s: float = 0.01,
+                 flush_interval_s: float = 0.05, probe_interval_s: float = 0.5,
+                 probe_timeout_s: float = 0.25, close_timeout_s: float = 60.0,
+                 application_id: str = APPLICATION_ID):
+        self.targets = targets
+        self.loop_period_s = loop_period_s
+        self.flush_interval_s = flush_interval_s
+        self.probe_interval_s = probe_interval_s
+        self.probe_timeout_s = probe_timeout_s
+        self.close_timeout_s = close_timeout_s
+        self.application_id = application_id
+        self.problems: list[str] = []
+        self._streams: list[_Stream] = []
+        self._roles: dict[str, str] = {}
+        self._units: dict[str, str] = {}
+        self._styled: set[str] = set()
+        self._rows = 0
+        self._t_last = 0.0
+        self._loop_bucket: int | None = None
+        self._model_ok = True
+        self._last_flush = 0.0
+        self._last_probe = 0.0
+
+    # -- lifecycle --------------------------------------------------------------------------
+
+    def open(self, run_id: str, channels: Sequence[Channel], meta: Mapping[str, object]) -> None:
+        """Start the recording streams, store the blueprint and log meta and styling (static)."""
+        self._roles = {c.name: c.role for c in channels}
+        self._units = {c.name: c.unit for c in channels if c.unit}
+        self._styled = set()
+        self._rows, self._loop_bucket, self._model_ok = 0, None, True
+        blueprint = default_blueprint(channels)
+        saves = [t for t in self.targets if t.kind == "save"]
+        lives = [t for t in self.targets if t.is_live]
+        if saves:
+            try:
+                rec = self._new_recording(run_id)
+                for t in saves:
+                    Path(t.path).parent.mkdir(parents=True, exist_ok=True)
+                rec.set_sinks(*[rr.FileSink(str(t.path)) for t in saves], default_blueprint=blueprint)
+                self._streams.append(_Stream("save", rec, []))
+            except Exception as exc:
+                self._problem(f"cannot save the recording to {', '.join(str(t.path) for t in saves)}: {exc}")
+        if lives:
+            try:
+                rec = self._new_recording(run_id)
+                for t in lives:
+                    if t.kind == "spawn":
+                        rr.spawn(port=t.port, connect=False, hide_welcome_screen=True,
+                                 executable_path=find_rerun_executable(), recording=rec)
+                rec.set_sinks(*[rr.GrpcSink(t.grpc_url) for t in lives], default_blueprint=blueprint)
+                self._streams.append(_Stream("live viewer", rec, [_host_port(t.grpc_url) for t in lives]))
+            except Exception as exc:
+                self._problem(f"cannot reach the live viewer ({', '.join(map(str, lives))}): {exc}")
+        for s in list(self._streams):
+            self._guard(s, lambda rec: self._send_static(rec, run_id, channels, meta))
+        self._style(name for name in self._roles if name not in INDEX_COLUMNS)
+        self._last_probe = time.monotonic()
+        self._flush(force=True)
+
+    def write(self, block: Mapping[str, np.ndarray]) -> None:
+        """Send one block (``t`` in s, ``step``, channel arrays of equal length). Never raises."""
+        if not self._streams:
+            return
+        try:
+            batches = self._batches(block)
+        except Exception as exc:
+            self._problem(f"block rejected ({type(exc).__name__}: {exc}); streaming stopped")
+            self._streams = []
+            return
+        self._send(batches)
+        self._probe()
+        self._flush()
+
+    def write_model(self, t: float, weights: np.ndarray, prediction: float | None = None) -> None:
+        """Log a model's weights at run time ``t`` (s) on ``model/weights``; never raises.
+
+        A K x K matrix is shown as a tensor on the Preisach triangle: its upper triangle
+        ``theta[i, j]``, i <= j (eqs (15)-(17), Table 3), the lower triangle zero. A 1-D weight
+        vector (e.g. the GLO-MAP coefficients C, eq. (37)) is shown as a bar chart.
+        ``prediction`` (the model's output at ``t``, in its output unit) goes on
+        ``model/prediction``. Meant for low rates (about 10 Hz): one ``log`` per call.
+        """
+        if not self._streams or not self._model_ok:
+            return
+        try:
+            w = np.asarray(weights, dtype=np.float64)
+            if w.ndim == 2 and w.shape[0] == w.shape[1]:
+                archetype: Any = rr.Tensor(np.triu(w), dim_names=("i", "j"))
+            elif w.ndim == 1:
+                archetype = rr.BarChart(w)
+            else:
+                raise ValueError(f"weights must be K x K or a vector, got shape {w.shape}")
+            pred = None if prediction is None else rr.Scalars(float(prediction))
+            when = np.timedelta64(int(round(float(t) * 1e9)), "ns")
+        except Exception as exc:
+            self._model_ok = False
+            self._problem(f"model weights rejected ({exc}); model display stopped")
+            return
+
+        def send(rec: rr.RecordingStream) -> None:
+            rec.set_time("time", duration=when)
+            rec.log(WEIGHTS_PATH, archetype)
+            if pred is not None:
+                rec.log(PREDICTION_PATH, pred)
+            rec.reset_time()
+
+        for s in list(self._streams):
+            self._guard(s, send)
+
+    def close(self, status: str) -> None:
+        """Log the final status, flush (at most ``close_timeout_s`` per stream) and disconnect.
+        Never raises."""
+        for s in list(self._streams):
+            if s.ports and not self._ports_alive(s):
+                continue
+
+            def finish(rec: rr.RecordingStream) -> None:
+                rec.send_property("end", rr.AnyValues(status=status, rows=self._rows,
+                                                      t_end_s=self._t_last))
+                rec.flush(timeout_sec=self.close_timeout_s)
+                rec.disconnect()
+
+            self._guard(s, finish)
+        self._streams = []
+
+    # -- internals ----------------------------------------------------------------------------
+
+    def _new_recording(self, run_id: str) -> rr.RecordingStream:
+        rec = rr.RecordingStream(self.application_id, recording_id=run_id)
+        rec.set_log_time_enabled(False)
+        rec.set_log_tick_enabled(False)
+        return rec
+
+    def _send_static(self, rec: rr.RecordingStream, run_id: str, channels: Sequence[Channel],
+                     meta: Mapping[str, object]) -> None:
+        rec.send_recording_name(str(meta.get("name") or run_id))
+        rec.send_property("run", rr.AnyValues(**{"run_id": run_id, **_flat_meta(meta)}))
+        listed = [c for c in channels if c.name not in INDEX_COLUMNS]
+        if listed:
+            rec.send_property("channels", rr.AnyValues(
+                name=[c.name for c in listed], unit=[c.unit for c in listed],
+                role=[c.role for c in listed], path=[entity_path(c.name, c.role) for c in listed]))
+        rec.log("run/meta", rr.TextDocument(_meta_markdown(run_id, channels, meta),
+                                            media_type=rr.MediaType.MARKDOWN), static=True)
+        rec.log(ERROR_PATH, rr.SeriesLines(names="reference - displacement"), static=True)
+        rec.log(PREDICTION_PATH, rr.SeriesLines(names="prediction"), static=True)
+        rec.log(LOOP_PATH, rr.Points2D.from_fields(radii=[-2.0]), static=True)
+
+    def _style(self, names: Iterable[str]) -> None:
+        """Static ``SeriesLines`` for channels not styled yet (the series name carries the unit)."""
+        fresh = [n for n in names if n not in self._styled and n not in INDEX_COLUMNS]
+        if not fresh:
+            return
+        self._styled.update(fresh)
+
+        def send(rec: rr.RecordingStream) -> None:
+            for n in fresh:
+                label = f"{n} ({self._units[n]})" if n in self._units else n
+                rec.log(self._path(n), rr.SeriesLines(names=label), static=True)
+
+        for s in list(self._streams):
+            self._guard(s, send)
+
+    def _path(self, name: str) -> str:
+        return entity_path(name, self._roles.get(name))
+
+    def _batches(self, block: Mapping[str, np.ndarray]) -> list[tuple[str, list, Any]]:
+        """(path, indexes, columns) of one block; checks lengths."""
+        if "t" not in block:
+            raise ValueError("no 't' column")
+        t = np.asarray(block["t"], dtype=np.float64)
+        n = t.shape[0]
+        step = block.get("step")
+        step = np.arange(self._rows, self._rows + n, dtype=np.int64) if step is None \
+            else np.asarray(step, dtype=np.int64)
+        values: dict[str, np.ndarray] = {}
+        for name, arr in block.items():
+            if name in INDEX_COLUMNS:
+                continue
+            a = np.asarray(arr, dtype=np.float64)
+            if a.shape != (n,):
+                raise ValueError(f"column {name!r} has shape {a.shape}, expected ({n},)")
+            values[name] = a
+        if step.shape != (n,):
+            raise ValueError(f"column 'step' has shape {step.shape}, expected ({n},)")
+        if n == 0:
+            return []
+        self._style(values)
+        t_ns = _ns(t)
+        index = [rr.TimeColumn("time", duration=t_ns), rr.TimeColumn("step", sequence=step)]
+        out = [(self._path(name), index, rr.Scalars.columns(scalars=a)) for name, a in values.items()]
+        if "reference" in values and "displacement" in values:
+            out.append((ERROR_PATH, index, rr.Scalars.columns(scalars=values["reference"] - values["displacement"])))
+        if "temperature" in values and "displacement" in values:
+            keep = self._loop_keep(t)
+            if keep.any():
+                pts = np.column_stack([values["temperature"][keep], values["displacement"][keep]])
+                out.append((LOOP_PATH, [rr.TimeColumn("time", duration=t_ns[keep]),
+                                        rr.TimeColumn("step", sequence=step[keep])],
+                            rr.Points2D.columns(positions=pts)))
+        self._rows += n
+        self._t_last = float(t[-1])
+        return out
+
+    def _loop_keep(self, t: np.ndarray) -> np.ndarray:
+        """First sample of each ``loop_period_s`` bucket of run time, across blocks."""
+        bucket = np.floor(t / self.loop_period_s + 1e-9).astype(np.int64)
+        keep = np.empty(bucket.shape, dtype=bool)
+        keep[0] = self._loop_bucket is None or bucket[0] != self._loop_bucket
+        keep[1:] = bucket[1:] != bucket[:-1]
+        self._loop_bucket = int(bucket[-1])
+        return keep
+
+    def _send(self, batches: list[tuple[str, list, Any]]) -> None:
+        def send(rec: rr.RecordingStream) -> None:
+            for path, index, columns in batches:
+                rec.send_columns(path, indexes=index, columns=columns)
+
+        for s in list(self._streams):
+            self._guard(s, send)
+
+    def _flush(self, force: bool = False) -> None:
+        now = time.monotonic()
+        if not force and now - self._last_flush < self.flush_interval_s:
+            return
+        self._last_flush = now
+        for s in list(self._streams):
+            self._guard(s, lambda rec: rec.flush(timeout_sec=0.0))
+
+    def _probe(self) -> None:
+        now = time.monotonic()
+        if now - self._last_probe < self.probe_interval_s:
+            return
+        self._last_probe = now
+        for s in list(self._streams):
+            if s.ports:
+                self._ports_alive(s)
+
+    def _ports_alive(self, s: _Stream) -> bool:
+        for host, port in s.ports:
+            if not is_listening(host, port, self.probe_timeout_s):
+                self._drop(s, f"the live viewer at {host}:{port} went away (run time "
+                              f"{self._t_last:.3f} s); live streaming stopped, the run goes on")
+                return False
+        return True
+
+    def _guard(self, s: _Stream, fn) -> None:
+        """Run ``fn(rec)``; on any exception drop the stream and record the problem."""
+        try:
+            fn(s.rec)
+        except Exception as exc:
+            self._drop(s, f"{s.label} failed at run time {self._t_last:.3f} s "
+                          f"({type(exc).__name__}: {exc}); it stopped, the run goes on")
+
+    def _drop(self, s: _Stream, message: str) -> None:
+        if s in self._streams:
+            self._streams.remove(s)
+        self._problem(message)
+        try:
+            s.rec.disconnect()
+        except Exception:
+            pass
+
+    def _problem(self, message: str) -> None:
+        self.problems.append(f"rerun: {message}")
+
+
+# -------------------------------------------------------------------------- stored datasets
+
+def write_recording(signals: "Mapping[str, np.ndarray] | pd.DataFrame",
+                    channels: Sequence[Channel] | None, meta: Mapping[str, object],
+                    targets: Sequence[Target], *, block_rows: int = 100_000) -> None:
+    """Turn a stored dataset into a recording: same paths, same blueprint as a live run.
+
+    ``signals`` holds a ``t`` column (s) and channel columns (a ``step`` column is optional);
+    ``channels`` gives roles and units (None: placed by name only). Sent in blocks of
+    ``block_rows`` rows. Unlike the live sink this is the command's whole job, so a failure
+    raises :class:`~smaexp.errors.StreamError`; a dataset without ``t`` raises
+    :class:`~smaexp.errors.DataFileError`.
+    """
+    columns = {str(k): np.asarray(signals[k]) for k in signals.keys()}
+    if "t" not in columns:
+        raise DataFileError(f"dataset has no 't' column (time, s); columns: {', '.join(columns) or 'none'}")
+    if channels is None:
+        channels = [Channel(n, "", "time" if n == "t" else "", "") for n in columns]
+    preflight(targets)
+    run_id = str(meta.get("run_id") or meta.get("name") or "recording")
+    sink = RerunSink(targets)
+    sink.open(run_id, channels, meta)
+    n = len(columns["t"])
+    for k0 in range(0, n, block_rows):
+        sink.write({k: v[k0:k0 + block_rows] for k, v in columns.items()})
+    sink.close("completed")
+    if sink.problems:
+        raise StreamError("; ".join(sink.problems), key=_OPTION)
