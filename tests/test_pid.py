@@ -200,6 +200,8 @@ def test_controller_bumpless_reset_in_volts():
     c = DisplacementPID(kp=5.0, ki=1.0, actuation="power", resistance_ohm=4.0)
     c.reset(voltage=3.0)
     assert c.step(0.0, 1.0, {"displacement": 0.0}, DT)["voltage"] == pytest.approx(3.0)
+    c.reset(voltage=-3.0)  # clamped to v_min before squaring, not mirrored to +3 V
+    assert c.step(0.0, 0.0, {"displacement": 0.0}, DT)["voltage"] == 0.0
 
 
 def test_controller_validation():

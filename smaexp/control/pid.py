@@ -23,8 +23,8 @@ In power mode the loop is linear in the PID output (eq. 33), at the cost of gain
 V^2) per unit error. Output limits follow from ``v_min``/``v_max`` in either mode.
 
 Hot path. The runner calls ``step`` at 1 kHz in a Python loop; everything in it is plain
-Python floats (no numpy, no ``math`` calls except through local names), about a microsecond
-per step (``benchmarks/bench_pid.py``).
+Python floats and arithmetic (no numpy, no function calls inside the law), well under a
+microsecond per step (``benchmarks/bench_pid.py``).
 
 Non-finite input. A NaN or infinite reference or measurement (or a result that overflows)
 leaves every state untouched and returns the last output again: no NaN ever leaves a
@@ -234,11 +234,12 @@ class _FeedbackPID:
         self._v_last = vmin
 
     def reset(self, voltage: float | None = None) -> None:
-        """Forget the past; with ``voltage`` (V) the first output is that voltage (bumpless)."""
+        """Forget the past; with ``voltage`` (V, clamped to ``[v_min, v_max]``) the first
+        output is that voltage (bumpless)."""
         if voltage is None:
             self.pid.reset()
         else:
-            v = _num("voltage", voltage)
+            v = min(max(_num("voltage", voltage), float(self.v_min)), float(self.v_max))
             self.pid.reset(output=v if self._r is None else v * v / self._r)
         self._v_last = self._to_voltage(self.pid.output)
 
