@@ -33,7 +33,7 @@ class RunOutcome:
     result: LoopResult
 
 
-def tracking_metrics(table, tracks: str, reference_unit: str) -> dict[str, Any]:
+def tracking_metrics(table, tracks: str, reference_unit: str, steps: bool = False) -> dict[str, Any]:
     """Metrics of a finished run, computed from its stored dataset (so they match the file)."""
     cols = table.column_names
     if tracks not in cols or table.num_rows < 2:
@@ -41,9 +41,9 @@ def tracking_metrics(table, tracks: str, reference_unit: str) -> dict[str, Any]:
     t = table.column("t").to_numpy()
     r = table.column("reference").to_numpy()
     y = table.column(tracks).to_numpy()
-    out = {"tracks": tracks, "unit": reference_unit}
-    out.update(metrics_mod.summary(t, r, y))
-    return out
+    out: dict[str, Any] = {"tracks": tracks, "unit": reference_unit}
+    out.update(metrics_mod.summary(t, r, y, steps=steps))
+    return {k: (None if isinstance(v, float) and not np.isfinite(v) else v) for k, v in out.items()}
 
 
 def execute(loaded: LoadedSpec, data_root: str | os.PathLike, *, rerun: list[str] | None = None,
@@ -169,7 +169,8 @@ def _close(run_dir: Path, meta: dict, built: Built, sinks: list, result: LoopRes
         "artifacts": artifacts or None,
         "heartbeat_unix": time.time(),
     })
-    meta["metrics"] = tracking_metrics(table, built.tracks, built.reference_unit)
+    meta["metrics"] = tracking_metrics(table, built.tracks, built.reference_unit,
+                                       steps=meta.get("reference") in ("step", "staircase"))
     store.write_meta(run_dir, meta)
 
 

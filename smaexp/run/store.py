@@ -269,7 +269,7 @@ def list_runs(data_root: str | os.PathLike) -> list[dict[str, Any]]:
 
 
 def find_run(data_root: str | os.PathLike, ref: str) -> Path:
-    """A run folder by id, unique id prefix or unique suffix, or by path."""
+    """A run folder by id, unique id prefix or suffix, path, or name (the latest of that name)."""
     p = Path(ref)
     if p.is_dir() and (p / META).exists():
         return p
@@ -280,7 +280,11 @@ def find_run(data_root: str | os.PathLike, ref: str) -> Path:
                and (d.name.startswith(ref) or d.name.endswith(ref))]
     if len(matches) == 1:
         return matches[0]
-    if not matches:
+    if not matches:  # a run name: the latest run of that name
+        named = sorted(d for d in (root.iterdir() if root.is_dir() else [])
+                       if d.is_dir() and f"-{_slug(ref)}-" in d.name)
+        if named:
+            return named[-1]
         raise RunNotFound(f"no run '{ref}' (see `smaexp runs`)", file=str(root))
     raise RunNotFound(f"'{ref}' matches {len(matches)} runs: " + ", ".join(m.name for m in matches[:5]),
                       file=str(root))

@@ -1,0 +1,28 @@
+# Thesis Ch. VI-B, sinusoidal response (Fig. 33a, Table 4 "PI"): the regular PI position
+# controller on the simulated thesis rig (1 ft x 0.012 in Flexinol, 500 g load).
+#
+# Reference: a slow sinusoid inside the stroke (about 0-16.7 mm on this rig), 20 s period,
+# 4-12 mm, starting at its trough so the run starts near rest.
+# Gains (V/mm, V/(mm s), V s/mm): from a grid over kp in {0.2..32}, ki in {0.5..40},
+# kd in {0, 0.2} on this spec, scored by the RMS error after the first 10 s (the comparison
+# suite's tuning is in experiments/thesis/README.md). kd with a 20 ms filter damps the
+# LVDT noise that a large kp would otherwise put on the drive.
+name: sine_pi
+description: PI position control, sinusoidal reference (thesis Fig. 33a, Table 4)
+seed: 1
+duration: 60
+dt: 0.001
+reference:
+  kind: sine
+  offset: 8.0
+  amplitude: 4.0
+  frequency_hz: 0.05
+  phase_deg: -90
+plant:
+  kind: simulated_wire
+controller:
+  kind: pid_displacement
+  kp: 8.0
+  ki: 20.0
+  kd: 0.2
+  derivative_tau: 0.02

@@ -1,0 +1,11 @@
+"""Spec sections for plants (``plant:``), one model per ``kind``."""
+
+from __future__ import annotations
+
+from typing import Annotated, Union
+
+from pydantic import Field
+
+from .plant_sim import SimulatedWirePlant
+
+Plant = Annotated[Union[SimulatedWirePlant], Field(discriminator="kind")]

@@ -1,0 +1,75 @@
+"""Spec section of the simulated wire (``plant: {kind: simulated_wire, ...}``).
+
+The nested sections mirror the plant's parameter dataclasses field for field (generated from
+them, so they cannot drift apart): ``wire`` (:class:`~smaexp.plants.thermal.WireParams`),
+``thermal``, ``transformation``, ``stroke``, ``thermocouple`` and ``lvdt`` (sensor
+parameters, defaulting to the thesis rig's sensors), and ``faults`` (a list of events).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import typing
+from typing import Literal, Optional
+
+from pydantic import Field, create_model
+
+from ..plants import faults as _faults
+from ..plants import sensors as _sensors
+from ..plants.sma import SimulatedWire
+from ..plants.thermal import ThermalParams, WireParams
+from ..plants.transformation import StrokeParams, TransformationParams
+from .base import Section
+
+
+def mirror(dc: type, name: str, defaults: object | None = None) -> type[Section]:
+    """A pydantic section with the fields, types and defaults of dataclass ``dc``."""
+    hints = typing.get_type_hints(dc)
+    fields = {}
+    for f in dataclasses.fields(dc):
+        if defaults is not None:
+            default = getattr(defaults, f.name)
+        elif f.default is not dataclasses.MISSING:
+            default = f.default
+        else:
+            default = ...
+        fields[f.name] = (hints[f.name], default)
+    model = create_model(name, __base__=Section, __doc__=(dc.__doc__ or "").strip(), **fields)
+    return model
+
+
+WireSection = mirror(WireParams, "WireSection")
+ThermalSection = mirror(ThermalParams, "ThermalSection")
+TransformationSection = mirror(TransformationParams, "TransformationSection")
+StrokeSection = mirror(StrokeParams, "StrokeSection")
+ThermocoupleSection = mirror(_sensors.SensorParams, "ThermocoupleSection", _sensors.THERMOCOUPLE)
+LVDTSection = mirror(_sensors.SensorParams, "LVDTSection", _sensors.LVDT)
+
+_FaultBase = mirror(_faults.Fault, "_FaultBase")
+
+
+class FaultSection(_FaultBase):
+    """One injected fault: ``kind`` at time ``at`` (s), with its parameters."""
+    kind: Literal[tuple(_faults.KINDS)]  # type: ignore[valid-type]
+
+
+class SimulatedWirePlant(Section):
+    """The thesis rig simulated: a 1 ft, 0.012 in Flexinol wire lifting a hanging mass."""
+    kind: Literal["simulated_wire"]
+    wire: WireSection = Field(default_factory=WireSection)
+    thermal: ThermalSection = Field(default_factory=ThermalSection)
+    transformation: TransformationSection = Field(default_factory=TransformationSection)
+    stroke: StrokeSection = Field(default_factory=StrokeSection)
+    load_g: float = Field(500.0, ge=0, description="hanging mass (g)")
+    thermocouple: ThermocoupleSection = Field(default_factory=ThermocoupleSection)
+    lvdt: LVDTSection = Field(default_factory=LVDTSection)
+    supply_v: tuple[float, Optional[float]] = (0.0, None)
+    initial_c: Optional[float] = None
+    faults: list[FaultSection] = Field(default_factory=list)
+
+    def make(self, loaded=None, path: tuple = ("plant",)) -> SimulatedWire:
+        kw = self.kwargs()
+        for key in ("wire", "thermal", "transformation", "stroke", "thermocouple", "lvdt"):
+            kw[key] = getattr(self, key).model_dump()
+        kw["faults"] = [{k: v for k, v in f.model_dump().items() if v is not None} for f in self.faults]
+        return SimulatedWire(**kw)
