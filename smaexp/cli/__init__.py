@@ -12,6 +12,7 @@ app = typer.Typer(name="smaexp", no_args_is_help=True, add_completion=False,
                   pretty_exceptions_enable=False)
 
 _runs.register(app)
+from . import data as _data; _data.register(app)  # noqa: E402,E702 - import, fit
 
 
 def _print_error(err: SmaexpError) -> None:
