@@ -319,6 +319,27 @@ def test_viewer_killed_mid_stream_is_a_problem_not_an_exception(tmp_path):
     assert_every_sample(rrd, blocks)
 
 
+def test_spawn_reuses_a_viewer_already_on_its_port(tmp_path, monkeypatch):
+    """The spawn path without a display: the SDK connects to a viewer already on the port."""
+    port = free_port()
+    out = tmp_path / "spawned.rrd"
+    proc = start_rerun(["--port", str(port), "--save", str(out)], port)
+    try:
+        monkeypatch.delenv("DISPLAY", raising=False)
+        sink = RerunSink([Target("spawn", port=port)])
+        blocks = make_blocks(2, 500, seed=4)
+        sink.open("spawned", CHANNELS, {})
+        for b in blocks:
+            sink.write(b)
+        sink.close("completed")
+        assert sink.problems == []
+        time.sleep(0.3)
+    finally:
+        stop(proc, gently=True)
+    rrd, _ = read_rrd(out)
+    assert_every_sample(rrd, blocks)
+
+
 # ---------------------------------------------------------------------------------- preflight
 
 def _one_fast_line(targets, match: str):
@@ -395,11 +416,12 @@ def test_bad_model_weights_stop_only_the_model_panel(tmp_path):
 # ------------------------------------------------------------------------ targets and layout
 
 def test_parse_targets_defaults_and_combinations(tmp_path):
-    got = parse_rerun_targets(["save", "spawn", "connect", "save=other.rrd",
+    got = parse_rerun_targets(["save", "spawn", "save=other.rrd",
                                "connect=rerun+https://lab.example:443/proxy"], tmp_path)
     assert got == [Target("save", path=tmp_path / "recording.rrd"), Target("spawn"),
-                   Target("connect", url=DEFAULT_URL), Target("save", path=Path("other.rrd")),
+                   Target("save", path=Path("other.rrd")),
                    Target("connect", url="rerun+https://lab.example:443/proxy")]
+    assert parse_rerun_targets(["connect"], tmp_path) == [Target("connect", url=DEFAULT_URL)]
     assert DEFAULT_URL == "rerun+http://127.0.0.1:9876/proxy"
     assert parse_rerun_targets(["connect=10.0.0.2:9000"], tmp_path)[0].grpc_url == \
         "rerun+http://10.0.0.2:9000/proxy"
@@ -417,6 +439,22 @@ def test_parse_targets_rejects(bad, tmp_path):
 def test_parse_targets_rejects_duplicates(tmp_path):
     with pytest.raises(UsageError, match="twice"):
         parse_rerun_targets(["save", f"save={tmp_path / 'recording.rrd'}"], tmp_path)
+    with pytest.raises(UsageError, match="already"):
+        parse_rerun_targets(["spawn", "connect=127.0.0.1:9876"], tmp_path)
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.lists(st.floats(0.0, 0.05), min_size=1, max_size=200), st.data())
+def test_loop_decimation_is_one_point_per_bucket_whatever_the_blocks(gaps, data):
+    """Points on hysteresis/loop: the first sample of each 10 ms of run time, independent of
+    how the run is cut into blocks."""
+    t = np.cumsum(np.asarray(gaps))
+    cuts = sorted(data.draw(st.lists(st.integers(1, len(t) - 1), max_size=5)) if len(t) > 1 else [])
+    sink = RerunSink([], loop_period_s=0.01)
+    kept = np.concatenate([sink._loop_keep(part) for part in np.split(t, cuts) if len(part)])
+    bucket = np.floor(t / 0.01 + 1e-9)
+    _, first = np.unique(bucket, return_index=True)
+    assert np.flatnonzero(kept).tolist() == sorted(first.tolist())
 
 
 @settings(max_examples=200, deadline=None)

@@ -136,6 +136,9 @@ def parse_rerun_targets(values: Sequence[str], run_dir: Path) -> list[Target]:
                              key=_OPTION)
         if target in targets:
             raise UsageError(f"{raw!r} given twice", key=_OPTION)
+        if target.is_live and any(t.is_live and t.grpc_url == target.grpc_url for t in targets):
+            raise UsageError(f"{raw!r} streams to {target.grpc_url}, which another --rerun value "
+                             "already does", key=_OPTION)
         targets.append(target)
     return targets
 
