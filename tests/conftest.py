@@ -1,0 +1,34 @@
+import os
+import sys
+from pathlib import Path
+
+import pytest
+
+os.environ.setdefault("MPLBACKEND", "Agg")
+REPO = Path(__file__).resolve().parents[1]
+
+SMALL_SPEC = """\
+name: small
+seed: 3
+duration: 2.0
+dt: 0.002
+reference: {kind: sine, offset: 8.0, amplitude: 2.0, frequency_hz: 0.5}
+plant: {kind: simulated_wire}
+controller: {kind: pid_displacement, kp: 4.0, ki: 10.0}
+"""
+
+
+@pytest.fixture
+def small_spec(tmp_path: Path) -> Path:
+    p = tmp_path / "small.yaml"
+    p.write_text(SMALL_SPEC)
+    return p
+
+
+@pytest.fixture
+def data_root(tmp_path: Path) -> Path:
+    return tmp_path / "data"
+
+
+def smaexp_cmd() -> list[str]:
+    return [sys.executable, "-m", "smaexp"]

@@ -1,0 +1,115 @@
+"""End to end: a spec runs, lands as a Parquet dataset with provenance, and is reproducible."""
+
+import json
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+
+from smaexp.analysis import metrics
+from smaexp.cli import main
+from smaexp.run import store
+from smaexp.run.session import execute
+from smaexp.spec import load_spec
+
+
+def run(spec_path, data_root, overrides=()):
+    return execute(load_spec(spec_path, list(overrides)), data_root)
+
+
+def test_run_writes_dataset_with_units_and_completed_meta(small_spec, data_root):
+    out = run(small_spec, data_root)
+    files = {p.name for p in out.run_dir.iterdir()}
+    assert {"signals.parquet", "spec.yaml", "meta.json"} <= files
+    assert "signals.parts" not in files  # compacted at close
+    table = pq.read_table(out.run_dir / "signals.parquet")
+    names = table.column_names
+    for col in ("t", "reference", "displacement", "temperature", "voltage",
+                "displacement_true", "temperature_true"):
+        assert col in names
+    units = store.channel_units(table)
+    assert units["t"] == "s" and units["displacement"] == "mm" and units["voltage"] == "V"
+    assert units["reference"] == "mm"
+    md = table.schema.field("temperature_true").metadata
+    assert md[b"role"] == b"truth" and md[b"description"]
+    assert table.num_rows == 1000
+    t = table.column("t").to_numpy()
+    assert np.allclose(np.diff(t), 0.002)
+    meta = json.loads((out.run_dir / "meta.json").read_text())
+    assert meta["status"] == "completed" and meta["reason"] is None
+    assert meta["n_samples"] == 1000 and meta["seed"] == 3
+    assert meta["spec_hash"].startswith("sha256:")
+    for key in ("start_time", "end_time", "environment", "loop", "metrics"):
+        assert meta[key]
+    assert meta["environment"]["packages"]["numpy"]
+    assert "commit" in meta["environment"]["git"]
+
+
+def test_metrics_in_meta_match_the_dataset(small_spec, data_root):
+    out = run(small_spec, data_root)
+    df = store.load_signals(out.run_dir)
+    t, r, y = df["t"].to_numpy(), df["reference"].to_numpy(), df["displacement"].to_numpy()
+    assert out.meta["metrics"]["rms_error"] == pytest.approx(np.sqrt(np.mean((r - y) ** 2)), rel=1e-12)
+    assert out.meta["metrics"]["max_error"] == pytest.approx(np.max(np.abs(r - y)), rel=1e-12)
+    assert out.meta["metrics"]["rms_error"] == metrics.rms_error(t, r, y)
+
+
+def test_same_seed_identical_other_seed_differs(small_spec, data_root):
+    a = store.load_signals(run(small_spec, data_root).run_dir)
+    b = store.load_signals(run(small_spec, data_root).run_dir)
+    c = store.load_signals(run(small_spec, data_root, ["seed=4"]).run_dir)
+    assert a.equals(b)
+    assert not np.array_equal(a["temperature"], c["temperature"])
+    # the noise-free truth does not depend on the noise seed only through the feedback loop:
+    # the difference between seeds is of the size of the sensor noise, not a different run
+    assert np.max(np.abs(a["displacement_true"] - c["displacement_true"])) < 1.0
+
+
+def test_distinct_run_ids_for_simultaneous_runs(small_spec, data_root):
+    ids = {store.new_run_dir(data_root, "same")[0] for _ in range(50)}
+    assert len(ids) == 50
+
+
+def test_safety_trip_zeroes_voltage_and_aborts(small_spec, data_root):
+    out = run(small_spec, data_root, ["safety.max_temperature_c=30", "reference.offset=14"])
+    assert out.meta["status"] == "aborted"
+    trip = out.meta["trip"]
+    assert trip["channel"] == "temperature" and trip["limit"] == 30
+    df = store.load_signals(out.run_dir)
+    assert df["voltage"].iloc[-1] == 0.0
+    assert df["temperature"].iloc[-1] > 30
+    assert "safety trip" in out.meta["reason"]
+
+
+def test_voltage_limit_is_a_clamp(small_spec, data_root):
+    out = run(small_spec, data_root, ["safety.max_voltage_v=2.0", "reference.offset=14"])
+    df = store.load_signals(out.run_dir)
+    assert out.meta["status"] == "completed"
+    assert df["voltage"].max() <= 2.0
+    assert out.meta["loop"]["voltage_clamped_steps"] > 0
+
+
+def test_cli_run_prints_id_dataset_metrics_and_lists(small_spec, data_root, capsys):
+    assert main(["run", str(small_spec), "--data", str(data_root), "--quiet"]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("run      ") and "signals.parquet" in out and "rms_error" in out
+    run_id = out.split()[1]
+    assert main(["runs", "--data", str(data_root), "--json"]) == 0
+    rows = json.loads(capsys.readouterr().out)
+    assert rows[0]["run_id"] == run_id and rows[0]["status"] == "completed"
+    assert main(["show", run_id[:20], "--data", str(data_root)]) == 0
+    shown = capsys.readouterr().out
+    assert "completed" in shown and "rms_error" in shown
+
+
+def test_show_unknown_run(data_root, capsys):
+    assert main(["show", "nothing-like-this", "--data", str(data_root)]) == 2
+    assert "no run 'nothing-like-this'" in capsys.readouterr().err
+
+
+def test_unwritable_data_folder_is_a_clear_error(small_spec, tmp_path, capsys):
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    code = main(["run", str(small_spec), "--data", str(blocker), "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 2 and "data folder is not writable" in err
