@@ -361,3 +361,24 @@ def test_bad_parameters_raise_spec_errors_with_keys():
         SimulatedWire(load_g=-3.0)
     with pytest.raises(ValueError):
         SimulatedWire().step(1.0, 0.0)
+
+
+def test_sensor_noise_is_the_generator_stream_across_blocks():
+    from smaexp.plants.sensors import BLOCK, NoisySensor, SensorParams
+    s = NoisySensor(SensorParams(noise=0.5, offset=1.0))
+    s.reset(np.random.default_rng(5), 0.0)
+    n = 2 * BLOCK + 123
+    got = np.array([s.read(3.0, 1e-3) for _ in range(n)])
+    np.testing.assert_allclose(got, 3.0 + 1.0 + 0.5 * np.random.default_rng(5).standard_normal(n), rtol=1e-15)
+
+
+def test_copies_and_pickles_continue_identically():
+    import copy
+    import pickle
+    p = SimulatedWire(faults=[{"kind": "wire_break", "at": 1.0}])
+    simulate(p, [3.0] * 700, DT)
+    q, r = pickle.loads(pickle.dumps(p)), copy.deepcopy(p)
+    a, b, c = (simulate(x, [3.0] * 600, DT) for x in (p, q, r))
+    for k in a:
+        np.testing.assert_array_equal(a[k], b[k])
+        np.testing.assert_array_equal(a[k], c[k])

@@ -165,6 +165,11 @@ class SimulatedWire:
         self._ha1 = self._thp.h_slope_w_m2k2 * wp.surface_m2
         self._r_m = wp.resistance_ohm
         self._dr = wp.resistance_ohm * (wp.austenite_resistance_ratio - 1.0)
+        # bound methods of the hot path, looked up once
+        self._update = self.hysteresis.update
+        self._slope = self.hysteresis.slope
+        self._read_t = self._tc.read
+        self._read_d = self._lv.read
         self.reset()
 
     # -- helpers -----------------------------------------------------------------------------
@@ -272,17 +277,17 @@ class SimulatedWire:
         if self._lat > 0.0:
             u = temp - self._shift
             if self._zlo < u < self._zhi:
-                cap += self._lat * self.hysteresis.slope(1 if p > ha * dta else -1)
+                cap += self._lat * self._slope(1 if p > ha * dta else -1)
         t_inf = amb + p / ha
         temp = t_inf + (temp - t_inf) * math.exp(-ha / cap * dt)
         self._T = temp
-        xi = self.hysteresis.update(temp)
+        xi = self._update(temp)
         self._xi = xi
         disp = self._stop if self._broken else self._d0 + self._d1 * xi
-        yt = self._tc.read(temp, dt)
+        yt = self._read_t(temp, dt)
         if self._tf.active:
             yt = self._tf.apply(yt)
-        yd = self._lv.read(disp, dt)
+        yd = self._read_d(disp, dt)
         if self._df.active:
             yd = self._df.apply(yd)
         self._last_temp = yt
