@@ -173,8 +173,13 @@ def file_sha256(path: str | os.PathLike) -> str:
 
 
 def _row_name(fmt: str, row: int) -> dict:
-    """Where row ``row`` (0-based data row) is, for an error: CSV line or row index."""
+    """Where row ``row`` (0-based data row) is, for an error: the CSV line (header = line 1)."""
     return {"line": row + 2} if fmt == "csv" else {}
+
+
+def _at_row(fmt: str, row: int) -> str:
+    """`` at row N (0-based)`` for formats without lines; CSV errors carry the line instead."""
+    return "" if fmt == "csv" else f" at row {row} (0-based)"
 
 
 def read_recording(path: str | os.PathLike, column_map=None, units=None) -> Recording:
@@ -188,6 +193,8 @@ def read_recording(path: str | os.PathLike, column_map=None, units=None) -> Reco
     _check_names(umap, "--unit")
     convs = {c: convert(c, umap.get(c, _DEFAULT_UNIT[c])) for c in CANONICAL}
 
+    if p.is_file() and p.stat().st_size == 0:
+        raise DataFileError("file is empty (expected a header and rows of numbers)", file=str(p))
     df = read_table(p)
     fmt = SUFFIXES[p.suffix.lower()]
     cols = [str(c) for c in df.columns]
@@ -217,7 +224,7 @@ def read_recording(path: str | os.PathLike, column_map=None, units=None) -> Reco
         except (TypeError, ValueError):
             bad = pd.to_numeric(col, errors="coerce").isna() & col.notna()
             row = int(np.flatnonzero(bad.to_numpy())[0]) if bad.any() else 0
-            raise DataFileError(f"column '{src}' has a non-numeric value {col.iloc[row]!r}",
+            raise DataFileError(f"column '{src}' has a non-numeric value {col.iloc[row]!r}{_at_row(fmt, row)}",
                                 file=str(p), **_row_name(fmt, row)) from None
         unit, scale, offset = convs[canon]
         data[canon] = raw * scale + offset if (scale != 1.0 or offset != 0.0) else raw.copy()
@@ -227,15 +234,16 @@ def read_recording(path: str | os.PathLike, column_map=None, units=None) -> Reco
     bad_t = ~np.isfinite(t)
     if bad_t.any():
         row = int(np.flatnonzero(bad_t)[0])
-        raise DataFileError(f"time column '{source['t']}' is not a number at row {row}"
-                            f" (value {t[row]!r})", file=str(p), **_row_name(fmt, row))
+        raise DataFileError(f"time column '{source['t']}' is not a number{_at_row(fmt, row)}",
+                            file=str(p), **_row_name(fmt, row))
     if n >= 2:
         step = np.diff(t)
         bad = np.flatnonzero(~(step > 0))
         if bad.size:
             row = int(bad[0]) + 1
-            raise DataFileError(f"time column '{source['t']}' is not strictly increasing at row {row} "
-                                f"({t[row - 1]!r} s then {t[row]!r} s)", file=str(p), **_row_name(fmt, row))
+            raise DataFileError(f"time column '{source['t']}' is not strictly increasing{_at_row(fmt, row)} "
+                                f"({float(t[row - 1])!r} s, then {float(t[row])!r} s)", file=str(p),
+                                **_row_name(fmt, row))
     t0 = float(t[0])
     data["t"] = t - t0
 

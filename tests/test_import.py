@@ -1,0 +1,235 @@
+"""`smaexp import`: foreign column names and units, formats, NaN rows, malformed files.
+
+Oracles: unit factors written out by hand (1 in = 25.4 mm, 212 F = 100 C, 0 K = -273.15 C),
+the fixture's raw CSV read with the csv module, hashlib for the sha256.
+"""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import json
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pyarrow.parquet as pq
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from smaexp import __version__
+from smaexp.cli import main
+from smaexp.errors import DataFileError, UsageError
+from smaexp.importer import convert, parse_pairs, read_recording
+
+FIXTURE = Path(__file__).parent / "fixtures" / "foreign_units.csv"
+MAP = "t=time_ms,displacement=lvdt_m,temperature=tc_F,voltage=drive_mV,current=I_mA"
+UNITS = "t=ms,displacement=m,temperature=F,voltage=mV,current=mA"
+
+
+def _import(args, capsys):
+    code = main(["import", *args])
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+def _run_id(stdout: str) -> str:
+    line = next(l for l in stdout.splitlines() if l.startswith("run "))
+    return line.split()[1]
+
+
+def _runs(data: Path) -> list[Path]:
+    root = data / "runs"
+    return sorted(p for p in root.iterdir() if p.is_dir()) if root.is_dir() else []
+
+
+def test_foreign_csv_imports_with_converted_values_and_unit_metadata(tmp_path, capsys):
+    data = tmp_path / "data"
+    code, out, err = _import([str(FIXTURE), "--map", MAP, "--unit", UNITS, "--name", "bench",
+                              "--data", str(data)], capsys)
+    assert code == 0, err
+    run_id = _run_id(out)
+    run_dir = data / "runs" / run_id
+    assert _runs(data) == [run_dir]
+
+    table = pq.read_table(run_dir / "signals.parquet")
+    units = {f.name: f.metadata[b"unit"].decode() for f in table.schema}
+    roles = {f.name: f.metadata[b"role"].decode() for f in table.schema}
+    assert units == {"t": "s", "displacement": "mm", "temperature": "degC", "voltage": "V",
+                     "current": "A"}
+    assert roles["t"] == "time" and roles["displacement"] == "measurement"
+    assert all(f.metadata[b"description"] for f in table.schema)
+
+    df = table.to_pandas()
+    with open(FIXTURE, newline="") as f:
+        raw = list(csv.DictReader(f))
+    assert len(df) == len(raw) == 101
+    lvdt = np.array([float(r["lvdt_m"]) for r in raw])
+    tc = np.array([float(r["tc_F"]) for r in raw])
+    np.testing.assert_allclose(df["displacement"], lvdt * 1000.0, rtol=1e-12)
+    np.testing.assert_allclose(df["temperature"], (tc - 32.0) / 1.8, rtol=1e-12)
+    np.testing.assert_allclose(df["t"], np.arange(101) * 0.01, rtol=0, atol=1e-12)
+    # hand-derived rows: 0.002 m = 2 mm, 86 F = 30 C, 1000 mV = 1 V, 200 mA = 0.2 A;
+    # last row 0.006 m = 6 mm, 158 F = 70 C, 2000 mV = 2 V
+    first, last = df.iloc[0], df.iloc[-1]
+    assert first["displacement"] == pytest.approx(2.0) and last["displacement"] == pytest.approx(6.0)
+    assert first["temperature"] == pytest.approx(30.0) and last["temperature"] == pytest.approx(70.0)
+    assert first["voltage"] == pytest.approx(1.0) and last["voltage"] == pytest.approx(2.0)
+    assert first["current"] == pytest.approx(0.2)
+
+    meta = json.loads((run_dir / "meta.json").read_text())
+    assert meta["kind"] == "imported" and meta["status"] == "completed"
+    assert meta["name"] == "bench" and meta["run_id"] == run_id
+    assert meta["source"]["path"] == str(FIXTURE.resolve())
+    assert meta["source"]["sha256"] == "sha256:" + hashlib.sha256(FIXTURE.read_bytes()).hexdigest()
+    assert meta["column_map"] == parse_pairs(MAP, "--map")
+    assert meta["unit_conversions"]["displacement"]["source"] == "m"
+    assert meta["unit_conversions"]["displacement"]["scale"] == 1000.0
+    assert meta["ignored_columns"] == ["raw_counts"]
+    assert meta["smaexp_version"] == __version__
+    assert meta["import_time"] and meta["n_samples"] == 101 and meta["nan_rows"] == 0
+    assert meta["dt_s"] == pytest.approx(0.01)
+
+    # the store lists and shows it like any run
+    assert main(["show", run_id, "--data", str(data)]) == 0
+
+
+def test_canonical_names_need_no_map_and_time_is_shifted_to_zero(tmp_path):
+    f = tmp_path / "rec.csv"
+    f.write_text("t,displacement,temperature,voltage,reference\n"
+                 "5.0,1.0,25,0,1\n5.5,1.5,26,1,1\n6.0,2.0,27,1,2\n")
+    rec = read_recording(f)
+    assert list(rec.frame.columns) == ["t", "displacement", "temperature", "voltage", "reference"]
+    np.testing.assert_allclose(rec.frame["t"], [0.0, 0.5, 1.0])
+    assert rec.info["t_offset_s"] == 5.0
+    assert rec.units["reference"] == "mm"
+    rec_c = read_recording(f, units="reference=K")
+    assert rec_c.units["reference"] == "degC"
+    np.testing.assert_allclose(rec_c.frame["reference"], [1 - 273.15, 1 - 273.15, 2 - 273.15])
+
+
+def test_nan_rows_are_kept_and_counted(tmp_path, capsys):
+    f = tmp_path / "gappy.csv"
+    f.write_text("t,displacement,temperature,voltage\n0,1,25,0\n0.1,,26,0\n0.2,2,,0\n0.3,2,27,\n0.4,3,28,0\n")
+    data = tmp_path / "data"
+    code, out, err = _import([str(f), "--data", str(data)], capsys)
+    assert code == 0, err
+    assert "3 rows with a NaN" in out
+    run_dir = _runs(data)[0]
+    df = pq.read_table(run_dir / "signals.parquet").to_pandas()
+    assert len(df) == 5
+    assert np.isnan(df["displacement"][1]) and np.isnan(df["temperature"][2]) and np.isnan(df["voltage"][3])
+    meta = json.loads((run_dir / "meta.json").read_text())
+    assert meta["nan_rows"] == 3
+    assert meta["nan_per_column"] == {"displacement": 1, "temperature": 1, "voltage": 1}
+
+
+def test_parquet_and_mat_files_import(tmp_path):
+    from scipy.io import savemat
+
+    t = np.arange(50) * 0.02
+    x_cm = 0.1 + 0.01 * np.arange(50)
+    T_K = 300.0 + np.arange(50)
+    v = np.full(50, 3.0)
+    pd.DataFrame({"time": t, "x": x_cm, "TK": T_K, "v": v}).to_parquet(tmp_path / "rec.parquet")
+    savemat(tmp_path / "rec.mat", {"time": t, "x": x_cm, "TK": T_K, "v": v})
+    for name in ("rec.parquet", "rec.mat"):
+        rec = read_recording(tmp_path / name, "t=time,displacement=x,temperature=TK,voltage=v",
+                             "displacement=cm,temperature=K")
+        np.testing.assert_allclose(rec.frame["displacement"], x_cm * 10.0, rtol=1e-12)
+        np.testing.assert_allclose(rec.frame["temperature"], T_K - 273.15, rtol=1e-12)
+        assert rec.info["source"]["format"] == name.split(".")[1]
+
+
+BAD_FILES = {
+    "missing_column.csv": ("t,displacement,temperature\n0,1,2\n0.1,1,2\n", "no column for voltage"),
+    "non_numeric.csv": ("t,displacement,temperature,voltage\n0,1,2,3\n0.1,1,abc,3\n",
+                        "non_numeric.csv:3: column 'temperature' has a non-numeric value 'abc'"),
+    "not_increasing.csv": ("t,displacement,temperature,voltage\n0,1,2,3\n0.1,1,2,3\n0.1,1,2,3\n0.3,1,2,3\n",
+                           "not_increasing.csv:4: time column 't' is not strictly increasing (0.1 s, then 0.1 s)"),
+    "empty.csv": ("", "file is empty"),
+    "header_only.csv": ("t,displacement,temperature,voltage\n", "no rows"),
+    "recording.xlsx": ("t,displacement\n0,1\n", "unknown file type '.xlsx'"),
+    "nan_time.csv": ("t,displacement,temperature,voltage\n0,1,2,3\n,1,2,3\n",
+                     "nan_time.csv:3: time column 't' is not a number"),
+}
+
+
+@pytest.mark.parametrize("name", sorted(BAD_FILES))
+def test_malformed_file_gives_one_line_error_exit_2_and_no_run_folder(tmp_path, capsys, name):
+    text, expected = BAD_FILES[name]
+    f = tmp_path / name
+    f.write_text(text)
+    data = tmp_path / "data"
+    code, out, err = _import([str(f), "--data", str(data)], capsys)
+    assert code == 2
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert lines[0].startswith("error: ") and str(f) in lines[0]
+    assert expected in lines[0]
+    assert "Traceback" not in err
+    assert _runs(data) == []
+
+
+def test_missing_file_and_bad_options_exit_2(tmp_path, capsys):
+    data = tmp_path / "data"
+    for args, expected in [
+        ([str(tmp_path / "nope.csv")], "file not found"),
+        ([str(FIXTURE), "--map", MAP, "--unit", "displacement=furlong"], "unknown unit 'furlong'"),
+        ([str(FIXTURE), "--map", "displacment=lvdt_m"], "did you mean 'displacement'"),
+        ([str(FIXTURE), "--map", "t=time_ms,displacement=lvdt_mm"], "has no column 'lvdt_mm'"),
+        ([str(FIXTURE), "--map", "t"], "'t' is not name=value"),
+    ]:
+        code, out, err = _import([*args, "--data", str(data)], capsys)
+        assert code == 2, (args, err)
+        assert len(err.strip().splitlines()) == 1 and expected in err, err
+    assert _runs(data) == []
+
+
+def test_failure_while_writing_leaves_no_run_folder(tmp_path, monkeypatch):
+    from smaexp import importer
+
+    def boom(*a, **k):
+        raise OSError("disk full")
+
+    monkeypatch.setattr(importer.store, "write_meta", boom)
+    data = tmp_path / "data"
+    with pytest.raises(OSError):
+        importer.import_recording(FIXTURE, data, column_map=MAP, units=UNITS)
+    assert _runs(data) == []
+
+
+# --------------------------------------------------------------------------- unit conversions
+
+LENGTH_MM = {"m": 1000.0, "cm": 10.0, "mm": 1.0, "um": 0.001, "in": 25.4}
+
+
+@settings(max_examples=60, deadline=None)
+@given(x=st.floats(-1e6, 1e6, allow_nan=False), unit=st.sampled_from(sorted(LENGTH_MM)))
+def test_length_conversion_factor(x, unit):
+    stored, scale, offset = convert("displacement", unit)
+    assert stored == "mm"
+    assert scale * x + offset == pytest.approx(x * LENGTH_MM[unit], rel=1e-12, abs=1e-9)
+
+
+@settings(max_examples=60, deadline=None)
+@given(c=st.floats(-200, 1000, allow_nan=False))
+def test_temperature_conversions_invert_the_textbook_formulas(c):
+    for unit, to_source in (("C", lambda c: c), ("K", lambda c: c + 273.15), ("F", lambda c: c * 9 / 5 + 32)):
+        stored, scale, offset = convert("temperature", unit)
+        assert stored == "degC"
+        assert scale * to_source(c) + offset == pytest.approx(c, abs=1e-9)
+
+
+def test_fixed_points_and_unknown_unit():
+    s, a, b = convert("temperature", "F")
+    assert a * 212 + b == pytest.approx(100.0) and a * 32 + b == pytest.approx(0.0)
+    s, a, b = convert("temperature", "K")
+    assert a * 0 + b == pytest.approx(-273.15)
+    s, a, b = convert("t", "us")
+    assert a * 2.5e6 + b == pytest.approx(2.5)
+    with pytest.raises(UsageError, match="expected one of: V, mV"):
+        convert("voltage", "kV")
+    with pytest.raises(DataFileError):
+        read_recording(FIXTURE)  # foreign names without --map
