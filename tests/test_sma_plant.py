@@ -382,3 +382,19 @@ def test_copies_and_pickles_continue_identically():
     for k in a:
         np.testing.assert_array_equal(a[k], b[k])
         np.testing.assert_array_equal(a[k], c[k])
+
+
+def test_plant_temperature_matches_the_thermal_model():
+    """The plant inlines WireThermal.step for speed: both must give the same temperatures."""
+    from smaexp.plants.thermal import ThermalParams, WireParams, WireThermal
+    wire = {"austenite_resistance_ratio": 1.1}
+    thermal = {"h_slope_w_m2k2": 0.3, "latent_heat": False}
+    p = SimulatedWire(wire=wire, thermal=thermal, thermocouple=QUIET, lvdt=QUIET)
+    th = WireThermal(WireParams(**wire), ThermalParams(**thermal))
+    volts = [4.0] * 4000 + [1.0] * 4000
+    temp, xi = 20.0, 1.0
+    for v in volts:
+        m = p.step(v, 2e-3)
+        temp = th.step(temp, v, 2e-3, 20.0, xi=xi)
+        xi = m["martensite_fraction"]
+        assert m["temperature_true"] == pytest.approx(temp, rel=1e-13)

@@ -19,7 +19,7 @@ Inputs and outputs (Gymnasium-style table):
 channel                unit    role         bounds / meaning
 =====================  ======  ===========  ======================================================
 voltage (input)        V       --           saturated to supply_v, default 0 .. 1.75 A x 3.96 ohm
-displacement           mm      measurement  LVDT, up positive; about 0 .. 16.7 mm; NaN on dropout
+displacement           mm      measurement  LVDT, up positive; about 0 .. 17.2 mm; NaN on dropout
 temperature            C       measurement  thermocouple; NaN on dropout, 1250 if open
 displacement_true      mm      truth        noise-free displacement
 temperature_true       C       truth        wire temperature
@@ -27,8 +27,12 @@ current                A       truth        V / R(xi) actually flowing (0 after 
 martensite_fraction    1       truth        xi in [0, 1]
 =====================  ======  ===========  ======================================================
 
-Speed: the step is pure Python floats and ``math`` (no numpy scalars), about 2-3 us; see
-``benchmarks/bench_plant.py``.
+Speed: the step is pure Python floats and ``math`` (no numpy scalars), about 1.5-2 us; see
+``benchmarks/bench_plant.py``. For that it inlines the formula of ``WireThermal.step`` (the
+tests check that both give the same temperatures).
+
+After a wire break the thermocouple still sits on the (now unloaded, cooling) wire and the
+martensite fraction keeps following its temperature; the displacement is the stop value.
 """
 
 from __future__ import annotations

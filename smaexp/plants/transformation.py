@@ -127,10 +127,12 @@ class MartensiteHysteresis:
     has non-zero slope).
     """
 
-    def __init__(self, params: TransformationParams = TransformationParams(), stress_mpa: float = 0.0):
+    def __init__(self, params: TransformationParams = TransformationParams(), stress_mpa: float = 0.0,
+                 initial_c: float = 20.0):
         self.params = params
         self.stress_mpa = stress_mpa
-        self.reset(20.0)
+        self.initial_c = initial_c
+        self.reset(initial_c)
 
     # -- state -----------------------------------------------------------------------------
 
