@@ -6,12 +6,14 @@ import typer
 
 from ..errors import SmaexpError
 from . import runs as _runs
+from . import view as _view
 
 app = typer.Typer(name="smaexp", no_args_is_help=True, add_completion=False,
                   help="Run, record, model and compare control experiments on SMA wire actuators.",
                   pretty_exceptions_enable=False)
 
 _runs.register(app)
+_view.register(app)
 from . import data as _data; _data.register(app)  # noqa: E402,E702 - import, fit
 
 

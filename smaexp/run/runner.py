@@ -103,11 +103,14 @@ def channels_of(reference_unit: str, plant: Plant, controller: Controller) -> li
 def run_loop(*, reference: np.ndarray, dt: float, plant: Plant, controller: Controller,
              safety: Any, sinks: Sequence[Sink], channels: Sequence[Channel], seed: int | None,
              stop: StopFlag | None = None, block_rows: int = 1000, max_block_wall_s: float = 0.1,
-             on_block: Callable[[int, int], None] | None = None) -> LoopResult:
+             on_block: Callable[[int, int], None] | None = None, pace: float | None = None) -> LoopResult:
     """Run ``len(reference)`` steps. Sinks must already be open; the caller closes them.
 
     ``safety.check(t, meas, voltage) -> voltage`` may return 0 and set ``safety.trip``; the trip
     ends the run (aborted) after the zero-voltage row has been recorded.
+
+    ``pace`` ties simulated time to the wall clock (1.0 = real time, 10 = ten times faster,
+    None = as fast as possible); it is checked every 64 steps.
     """
     n = len(reference)
     ref = reference.tolist()
@@ -122,13 +125,20 @@ def run_loop(*, reference: np.ndarray, dt: float, plant: Plant, controller: Cont
     metas: list[dict] = []
     cmds: list[dict] = []
     status, reason, interrupt = "completed", None, None
-    k0 = 0
-    k = 0
+    k0 = k = 0
     t_start = time.perf_counter()
     t_block = t_start
     block = max(1, int(block_rows))
     step_c = controller.step
     step_p = plant.step
+
+    def emit(now: float) -> None:
+        nonlocal metas, cmds, k0, t_block
+        _emit(sinks, k0, k, dt, ref, metas, cmds, plant_names, ctrl_names)
+        metas, cmds, k0, t_block = [], [], k, now
+        if on_block is not None:
+            on_block(k, n)
+
     try:
         while k < n:
             t = k * dt
@@ -149,26 +159,24 @@ def run_loop(*, reference: np.ndarray, dt: float, plant: Plant, controller: Cont
                 break
             meas = step_p(cmd["voltage"], dt)
             if k - k0 >= block:
+                emit(time.perf_counter())
+            elif (k & 63) == 0:  # every 64 steps: pacing, and blocks by wall time
                 now = time.perf_counter()
-                _emit(sinks, k0, k, dt, ref, metas, cmds, plant_names, ctrl_names)
-                metas, cmds, k0 = [], [], k
-                t_block = now
-                if on_block is not None:
-                    on_block(k, n)
-            elif (k & 63) == 0 and time.perf_counter() - t_block >= max_block_wall_s:
-                _emit(sinks, k0, k, dt, ref, metas, cmds, plant_names, ctrl_names)
-                metas, cmds, k0 = [], [], k
-                t_block = time.perf_counter()
-                if on_block is not None:
-                    on_block(k, n)
-    except KeyboardInterrupt as exc:
-        status, reason, interrupt = "aborted", f"interrupted by {exc or 'SIGINT'} (cleanup skipped)", str(exc) or "SIGINT"
-        # what is buffered in memory is still handed over below
+                if pace is not None:
+                    ahead = k * dt / pace - (now - t_start)
+                    if ahead > 0:
+                        time.sleep(min(ahead, max_block_wall_s))
+                        now = time.perf_counter()
+                if now - t_block >= max_block_wall_s:
+                    emit(now)
+    except KeyboardInterrupt as exc:  # a second signal: stop at once, keep what is buffered
+        interrupt = str(exc) or "SIGINT"
+        status, reason = "aborted", f"interrupted by {interrupt} (cleanup skipped)"
     except Exception as exc:  # a component failed: the run failed, the data so far is kept
         status, reason = "failed", f"{type(exc).__name__}: {exc}"
     wall = time.perf_counter() - t_start
     if k > k0:
-        _emit(sinks, k0, k, dt, ref, metas, cmds, plant_names, ctrl_names)
+        emit(time.perf_counter())
     res = LoopResult(status=status, reason=reason, n_steps=k, wall_s=wall,
                      trip=getattr(safety, "trip", None), interrupt=interrupt)
     res._dt = dt

@@ -119,7 +119,8 @@ def execute(loaded: LoadedSpec, data_root: str | os.PathLike, *, rerun: list[str
         with interrupts(flag):
             result = run_loop(reference=built.reference_values, dt=spec.dt, plant=built.plant,
                               controller=built.controller, safety=built.safety, sinks=sinks,
-                              channels=built.channels, seed=spec.seed, stop=flag, on_block=on_block)
+                              channels=built.channels, seed=spec.seed, stop=flag, on_block=on_block,
+                              pace=spec.outputs.pace)
             _close(run_dir, meta, built, sinks, result, skip_compact=flag.count >= 2)
     except KeyboardInterrupt:
         # a second signal during cleanup: keep what is on disk (parts stay readable), say so

@@ -31,6 +31,8 @@ class OutputsSection(Section):
     """Where the run goes besides its Parquet dataset."""
     rerun: list[str] = Field(default_factory=list, description="save[=PATH] | spawn | connect[=URL]")
     flush_interval_s: float = Field(1.0, gt=0, le=60, description="wall seconds between dataset flushes")
+    pace: float | None = Field(None, gt=0, description="simulated s per wall s (1 = real time); "
+                               "null = as fast as possible")
     weights_every_s: float = Field(0.1, gt=0, description="simulated seconds between stored model weights")
 
     @field_validator("rerun", mode="before")
