@@ -1,15 +1,17 @@
 """Live streaming and recordings for the Rerun viewer (rerun-sdk 0.41).
 
-:class:`RerunSink` meets :class:`smaexp.protocols.Sink`: it sends each block of rows with
-``send_columns`` (never one ``log`` per sample) on two timelines, ``time`` (a duration, ns)
-and ``step`` (a sequence), to any mix of targets:
+:class:`RerunSink` meets :class:`smaexp.protocols.Sink`: it sends each block of rows as
+columns (never one ``log`` per sample) on two timelines, ``time`` (a duration, ns, rounded from
+``t``) and ``step`` (a sequence), to any mix of targets:
 
 * ``save[=PATH]``   a ``.rrd`` file (default ``<run_dir>/recording.rrd``);
 * ``spawn``         a local viewer started for the run (needs a display);
 * ``connect[=URL]`` a viewer or server already listening (default
   ``rerun+http://127.0.0.1:9876/proxy``).
 
-The file and the live viewers get separate recording streams with the same recording id, so a
+A block's scalar channels go in one Arrow record batch (``send_record_batch``; one chunk per
+entity, tagged exactly as ``send_columns`` + ``rr.Scalars`` would tag them, about 3x cheaper
+than one ``send_columns`` per channel). The file and the live viewers get separate recording streams with the same recording id, so a
 viewer that goes away never costs the saved recording. The sink only displays: an exception in
 ``write``/``close`` (viewer gone, disk full) is caught, that stream stops and the failure is
 appended to ``problems`` (for meta.json); the run goes on. What can be known before the run is
@@ -36,6 +38,7 @@ from typing import TYPE_CHECKING, Any, Iterable, Literal, Mapping, Sequence
 from urllib.parse import urlsplit
 
 import numpy as np
+import pyarrow as pa
 import rerun as rr
 
 from ..errors import DataFileError, StreamError, UsageError
@@ -274,6 +277,7 @@ class RerunSink:
         self.problems: list[str] = []
         self._streams: list[_Stream] = []
         self._roles: dict[str, str] = {}
+        self._schemas: dict[tuple[str, ...], pa.Schema] = {}
         self._units: dict[str, str] = {}
         self._styled: set[str] = set()
         self._rows = 0
@@ -427,8 +431,10 @@ class RerunSink:
     def _path(self, name: str) -> str:
         return entity_path(name, self._roles.get(name))
 
-    def _batches(self, block: Mapping[str, np.ndarray]) -> list[tuple[str, list, Any]]:
-        """(path, indexes, columns) of one block; checks lengths."""
+    def _batches(self, block: Mapping[str, np.ndarray]) -> list[Any]:
+        """What one block sends: a ``pyarrow.RecordBatch`` holding every scalar channel (and the
+        computed error), one chunk per entity, plus the decimated loop as ``send_columns``
+        arguments. Checks lengths."""
         if "t" not in block:
             raise ValueError("no 't' column")
         t = np.asarray(block["t"], dtype=np.float64)
@@ -450,10 +456,14 @@ class RerunSink:
             return []
         self._style(values)
         t_ns = _ns(t)
-        index = [rr.TimeColumn("time", duration=t_ns), rr.TimeColumn("step", sequence=step)]
-        out = [(self._path(name), index, rr.Scalars.columns(scalars=a)) for name, a in values.items()]
+        series = {self._path(name): a for name, a in values.items()}
         if "reference" in values and "displacement" in values:
-            out.append((ERROR_PATH, index, rr.Scalars.columns(scalars=values["reference"] - values["displacement"])))
+            series[ERROR_PATH] = values["reference"] - values["displacement"]
+        out: list[Any] = []
+        if series:
+            out.append(pa.RecordBatch.from_arrays(
+                [pa.array(t_ns), pa.array(step), *(pa.array(a) for a in series.values())],
+                schema=self._schema(tuple(series))))
         if "temperature" in values and "displacement" in values:
             keep = self._loop_keep(t)
             if keep.any():
@@ -465,6 +475,21 @@ class RerunSink:
         self._t_last = float(t[-1])
         return out
 
+    def _schema(self, paths: tuple[str, ...]) -> pa.Schema:
+        """Arrow schema of a block: the two timelines, then one ``Scalars:scalars`` column per
+        entity path, tagged as ``send_columns`` would tag it (cached per set of paths)."""
+        schema = self._schemas.get(paths)
+        if schema is None:
+            schema = pa.schema([pa.field("time", pa.duration("ns")), pa.field("step", pa.int64())]
+                               + [pa.field(f"/{p}:Scalars:scalars", pa.float64(), metadata={
+                                   "rerun:entity_path": f"/{p}", "rerun:kind": "data",
+                                   "rerun:archetype": "rerun.archetypes.Scalars",
+                                   "rerun:component": "Scalars:scalars",
+                                   "rerun:component_type": "rerun.components.Scalar"})
+                                  for p in paths])
+            self._schemas[paths] = schema
+        return schema
+
     def _loop_keep(self, t: np.ndarray) -> np.ndarray:
         """First sample of each ``loop_period_s`` bucket of run time, across blocks."""
         bucket = np.floor(t / self.loop_period_s + 1e-9).astype(np.int64)
@@ -474,10 +499,13 @@ class RerunSink:
         self._loop_bucket = int(bucket[-1])
         return keep
 
-    def _send(self, batches: list[tuple[str, list, Any]]) -> None:
+    def _send(self, batches: list[Any]) -> None:
         def send(rec: rr.RecordingStream) -> None:
-            for path, index, columns in batches:
-                rec.send_columns(path, indexes=index, columns=columns)
+            for b in batches:
+                if isinstance(b, pa.RecordBatch):
+                    rec.send_record_batch(b, index=["time", "step"])
+                else:
+                    rec.send_columns(b[0], indexes=b[1], columns=b[2])
 
         for s in list(self._streams):
             self._guard(s, send)
