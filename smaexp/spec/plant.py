@@ -6,6 +6,8 @@ from typing import Annotated, Union
 
 from pydantic import Field
 
+from .plant_kp import KPWirePlant
+from .plant_replay import ReplayPlantSection
 from .plant_sim import SimulatedWirePlant
 
-Plant = Annotated[Union[SimulatedWirePlant], Field(discriminator="kind")]
+Plant = Annotated[Union[SimulatedWirePlant, KPWirePlant, ReplayPlantSection], Field(discriminator="kind")]
