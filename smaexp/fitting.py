@@ -18,8 +18,9 @@ Errors: RMS and max of ``y - y_hat`` and the relative error, RMS error / RMS of 
 prediction runs the model from its reset state over the whole trajectory (KP memory included).
 
 Hyperparameters (``--set``; numbers may be given as text): KP ``K`` (int >= 2, default 10,
-Ch. VI-A(a)), ``input_range`` (two numbers; default the input's finite min and max,
-Ch. VI-A(c)), ``a`` (ridge width > 0; default eq. (43)), ``theta_init`` (``zeros`` | ``eq28``);
+Ch. VI-A(a)), ``input_range`` (two numbers; default: covering the input's finite min and max,
+Ch. VI-A(c), with the grid starting one ridge width below the min so that operator (0, 0) is
+the output's offset, see :func:`_kp_range`), ``a`` (ridge width > 0; default eq. (43)), ``theta_init`` (``zeros`` | ``eq28``);
 GLO-MAP ``n_elements`` (default 1), ``degree`` (default 3), ``input_range`` (default the input's
 min/max), ``thesis_form`` (eq. (37) as printed, default false). Fit options: ``ridge``
 (offline, >= 0), ``bounds`` (KP), ``gamma`` (KP online), ``gain`` (GLO-MAP online),
@@ -247,6 +248,20 @@ def _resolve_settings(kind: str, method: str, settings: dict[str, Any]) -> dict[
     return out
 
 
+def _kp_range(u_min: float, u_max: float, K: int, a: float | None) -> tuple[float, float]:
+    """Default KP grid for inputs in [u_min, u_max]: up to ``u_max``, and starting one ridge
+    width ``a`` below ``u_min``, so that operator (0, 0) (``kappa = r(u - s_0)``, eq. (14)) is
+    fully on for every sample and its weight is the output's constant offset (the KP sum has no
+    other constant term; Table 3's large theta_11 plays that part). With ``a`` from eq. (43),
+    ``a = (u_max - s_0) / (K - 1)`` and ``s_0 = u_min - a`` give
+    ``s_0 = ((K - 1) u_min - u_max) / (K - 2)``. For K = 2 the data range itself is used."""
+    if a is not None:
+        return (u_min - float(a), u_max)
+    if K <= 2:
+        return (u_min, u_max)
+    return (((K - 1) * u_min - u_max) / (K - 2), u_max)
+
+
 # ---------------------------------------------------------------------------- errors
 
 @dataclass
@@ -371,7 +386,8 @@ def fit_model(train: Dataset | Sequence[Dataset], *, model: str, input: str, out
         if fin.size == 0 or not fin.min() < fin.max():
             raise DataFileError(f"input column '{input}' has no spread to set input_range from "
                                 "(give --set input_range=lo,hi)", file=ds.name)
-        cfg["input_range"] = (float(fin.min()), float(fin.max()))
+        lo, hi = float(fin.min()), float(fin.max())
+        cfg["input_range"] = _kp_range(lo, hi, cfg["K"], cfg["a"]) if model == "kp" else (lo, hi)
     dt = None
     if online:
         dt = cfg.get("dt") or ds.step()
