@@ -233,3 +233,16 @@ def test_fixed_points_and_unknown_unit():
         convert("voltage", "kV")
     with pytest.raises(DataFileError):
         read_recording(FIXTURE)  # foreign names without --map
+
+
+def test_parquet_errors_name_the_row(tmp_path):
+    f = tmp_path / "back.parquet"
+    pd.DataFrame({"t": [0.0, 0.1, 0.05, 0.2], "displacement": 1.0, "temperature": 25.0,
+                  "voltage": 0.0}).to_parquet(f)
+    with pytest.raises(DataFileError, match=r"not strictly increasing at row 2 \(0-based\) \(0.1 s, then 0.05 s\)"):
+        read_recording(f)
+    g = tmp_path / "text.parquet"
+    pd.DataFrame({"t": [0.0, 0.1], "displacement": ["1", "x"], "temperature": 25.0,
+                  "voltage": 0.0}).to_parquet(g)
+    with pytest.raises(DataFileError, match=r"column 'displacement' has a non-numeric value 'x' at row 1"):
+        read_recording(g)
