@@ -15,6 +15,7 @@ app = typer.Typer(name="smaexp", no_args_is_help=True, add_completion=False,
 _runs.register(app)
 _view.register(app)
 from . import data as _data; _data.register(app)  # noqa: E402,E702 - import, fit
+from . import report as _report; _report.register(app)  # noqa: E402,E702 - report
 
 
 def _print_error(err: SmaexpError) -> None:

@@ -1,0 +1,240 @@
+"""The report's figures (matplotlib, Agg backend), each returned as PNG bytes; no file I/O.
+
+Thesis counterparts: tracking (Figs 32, 33), temperature against its command (Fig. 23), the
+(temperature, displacement) hysteresis loop (Figs 27, 30), the identification error (Fig. 28),
+the KP weights on the Preisach triangle (Fig. 31, Table 3), the GLO-MAP coefficients over
+time (Fig. 25). Long runs are thinned to at most ``MAX_POINTS`` samples per line (every n-th
+sample, so extremes of noise may be missed by a plot but never by a metric).
+"""
+
+from __future__ import annotations
+
+import io
+from dataclasses import dataclass
+from typing import Sequence
+
+import matplotlib
+
+matplotlib.use("Agg", force=True)
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from .report import RunData, glomap_trajectory, is_glomap_run, kp_theta  # noqa: E402
+
+__all__ = ["Figure", "MAX_POINTS", "tracking", "tracking_error", "temperature", "hysteresis_loop",
+           "identification_error", "kp_weights", "glomap_coefficients", "report_figures"]
+
+MAX_POINTS = 4000
+DPI = 90
+
+
+@dataclass
+class Figure:
+    """One figure: ``name`` (PNG file name), ``title``, ``caption``, ``png`` (bytes)."""
+
+    name: str
+    title: str
+    caption: str
+    png: bytes
+
+
+def _png(fig) -> bytes:
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=DPI, bbox_inches="tight")
+    plt.close(fig)
+    return buf.getvalue()
+
+
+def _thin(n: int) -> slice:
+    return slice(None, None, max(1, int(np.ceil(n / MAX_POINTS))))
+
+
+def _panels(runs: Sequence[RunData], height: float = 2.6):
+    fig, axes = plt.subplots(len(runs), 1, figsize=(8, height * len(runs)), squeeze=False, sharex=False)
+    return fig, axes[:, 0]
+
+
+def _title(r: RunData) -> str:
+    return f"{r.label} — {r.run_id}"
+
+
+def tracking(runs: Sequence[RunData]) -> bytes:
+    """Reference and displacement against time, one panel per run (Figs 32, 33)."""
+    fig, axes = _panels(runs)
+    for ax, r in zip(axes, runs):
+        s = r.signals
+        k = _thin(len(s["t"]))
+        ax.plot(s["t"][k], s["reference"][k], "k--", lw=1.0, label="reference")
+        if r.tracks in s:
+            ax.plot(s["t"][k], s[r.tracks][k], "C0", lw=1.0, label=r.tracks)
+        ax.set_ylabel(f"{r.tracks} ({r.tracked_unit})")
+        ax.set_title(_title(r), fontsize=9)
+        ax.legend(loc="upper right", fontsize=8)
+        ax.grid(alpha=0.3)
+    axes[-1].set_xlabel("time (s)")
+    fig.tight_layout()
+    return _png(fig)
+
+
+def tracking_error(runs: Sequence[RunData], skip: Sequence[float]) -> bytes:
+    """Tracking error ``reference - displacement`` against time; the metrics window's start marked."""
+    fig, axes = _panels(runs, 2.2)
+    for ax, r, sk in zip(axes, runs, skip):
+        s = r.signals
+        k = _thin(len(s["t"]))
+        if r.tracks in s:
+            ax.plot(s["t"][k], (s["reference"] - s[r.tracks])[k], "C3", lw=0.8)
+        if sk:
+            ax.axvline(s["t"][0] + sk, color="0.4", ls=":", lw=1)
+            ax.text(s["t"][0] + sk, ax.get_ylim()[1], " metrics from here", fontsize=7, va="top")
+        ax.axhline(0, color="0.6", lw=0.6)
+        ax.set_ylabel(f"error ({r.tracked_unit})")
+        ax.set_title(_title(r), fontsize=9)
+        ax.grid(alpha=0.3)
+    axes[-1].set_xlabel("time (s)")
+    fig.tight_layout()
+    return _png(fig)
+
+
+def temperature(runs: Sequence[RunData]) -> bytes:
+    """Wire temperature against its command (``temperature_cmd``, adaptive runs) and the drive
+    voltage on a second axis (Fig. 23)."""
+    fig, axes = _panels(runs)
+    for ax, r in zip(axes, runs):
+        s = r.signals
+        k = _thin(len(s["t"]))
+        tu = r.units.get("temperature", "C")
+        if "temperature" in s:
+            ax.plot(s["t"][k], s["temperature"][k], "C1", lw=1.0, label="temperature")
+        if "temperature_cmd" in s:
+            ax.plot(s["t"][k], s["temperature_cmd"][k], "k--", lw=1.0, label="temperature command")
+        ax.set_ylabel(f"temperature ({tu})")
+        ax.set_title(_title(r), fontsize=9)
+        ax.grid(alpha=0.3)
+        lines, labels = ax.get_legend_handles_labels()
+        if "voltage" in s:
+            ax2 = ax.twinx()
+            ax2.plot(s["t"][k], s["voltage"][k], "C2", lw=0.6, alpha=0.6, label="voltage")
+            ax2.set_ylabel(f"voltage ({r.units.get('voltage', 'V')})")
+            l2, lb2 = ax2.get_legend_handles_labels()
+            lines, labels = lines + l2, labels + lb2
+        ax.legend(lines, labels, loc="upper right", fontsize=8)
+    axes[-1].set_xlabel("time (s)")
+    fig.tight_layout()
+    return _png(fig)
+
+
+def hysteresis_loop(runs: Sequence[RunData]) -> bytes:
+    """Displacement against temperature, all runs on one axis (Figs 27, 30)."""
+    fig, ax = plt.subplots(figsize=(6.5, 4.8))
+    for n, r in enumerate(runs):
+        s = r.signals
+        if "temperature" in s and "displacement" in s:
+            k = _thin(len(s["t"]))
+            ax.plot(s["temperature"][k], s["displacement"][k], lw=0.8, color=f"C{n % 10}",
+                    label=f"{r.label} ({r.test}, {r.run_id[-6:]})")
+    ax.set_xlabel(f"temperature ({runs[0].units.get('temperature', 'C')})")
+    ax.set_ylabel(f"displacement ({runs[0].units.get('displacement', 'mm')})")
+    ax.set_title("(temperature, displacement) hysteresis", fontsize=10)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    return _png(fig)
+
+
+def identification_error(runs: Sequence[RunData]) -> bytes:
+    """The adaptive inverse model's identification error ``model_error`` against time (Fig. 28)."""
+    fig, axes = _panels(runs, 2.2)
+    for ax, r in zip(axes, runs):
+        s = r.signals
+        k = _thin(len(s["t"]))
+        ax.plot(s["t"][k], s["model_error"][k], "C4", lw=0.8)
+        ax.axhline(0, color="0.6", lw=0.6)
+        ax.set_ylabel(f"model error ({r.units.get('model_error', '')})")
+        ax.set_title(_title(r), fontsize=9)
+        ax.grid(alpha=0.3)
+    axes[-1].set_xlabel("time (s)")
+    fig.tight_layout()
+    return _png(fig)
+
+
+def kp_weights(theta: np.ndarray, input_range: tuple[float, float], title: str = "KP weights") -> bytes:
+    """The KP weights ``theta[i, j]`` (i <= j: down switch s_i, up switch s_j, DESIGN.md 5) as a
+    heat map on the Preisach triangle (Fig. 31): cell (s_j, s_i) coloured by the weight, the
+    cells below the diagonal (i > j, no operator) left blank."""
+    theta = np.asarray(theta, dtype=float)
+    K = theta.shape[0]
+    s = np.linspace(input_range[0], input_range[1], K)
+    h = (s[1] - s[0]) if K > 1 else 1.0
+    edges = np.concatenate([s - h / 2, [s[-1] + h / 2]])
+    # rows: down switch s_i (y axis), columns: up switch s_j (x axis)
+    masked = np.ma.masked_where(np.tril(np.ones((K, K), dtype=bool), -1), theta)
+    fig, ax = plt.subplots(figsize=(6.0, 5.0))
+    mesh = ax.pcolormesh(edges, edges, masked, cmap="viridis", shading="flat")
+    fig.colorbar(mesh, ax=ax, label="weight θ_ij")
+    ax.plot([edges[0], edges[-1]], [edges[0], edges[-1]], color="0.3", lw=0.8)
+    ax.set_xlabel("up switch s_j (input units)")
+    ax.set_ylabel("down switch s_i (input units)")
+    ax.set_title(title, fontsize=10)
+    ax.set_aspect("equal")
+    fig.tight_layout()
+    return _png(fig)
+
+
+def glomap_coefficients(t: np.ndarray, coef: np.ndarray, names: Sequence[str],
+                        title: str = "GLO-MAP coefficients") -> bytes:
+    """Each GLO-MAP coefficient against time (Fig. 25)."""
+    fig, ax = plt.subplots(figsize=(8, 4))
+    k = _thin(len(t))
+    for n, name in enumerate(names):
+        ax.plot(t[k], coef[k, n], lw=1.0, label=name, color=f"C{n % 10}")
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("coefficient")
+    ax.set_title(title, fontsize=10)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, ncol=4, loc="best")
+    fig.tight_layout()
+    return _png(fig)
+
+
+def report_figures(runs: Sequence[RunData], skip_for) -> list[Figure]:
+    """Every figure the runs support. ``skip_for(test) -> s`` gives each run's metrics window start."""
+    figs: list[Figure] = []
+    for test, label in (("sinusoid", "Sinusoid response (Fig. 33)"), ("step", "Step response (Fig. 32)"),
+                        ("other", "Other runs")):
+        sel = [r for r in runs if r.test == test and "reference" in r.signals]
+        if not sel:
+            continue
+        figs.append(Figure(f"{test}_tracking.png", f"{label}: reference and displacement",
+                           "Reference (dashed) and measured displacement, one panel per run.", tracking(sel)))
+        figs.append(Figure(f"{test}_error.png", f"{label}: tracking error",
+                           "Reference minus displacement; the dotted line marks where the metrics window starts.",
+                           tracking_error(sel, [skip_for(test) for _ in sel])))
+        figs.append(Figure(f"{test}_temperature.png", f"{label}: temperature and its command",
+                           "Wire temperature, the temperature command of the adaptive inverse controllers "
+                           "(dashed, where recorded) and the drive voltage.", temperature(sel)))
+    with_loop = [r for r in runs if "temperature" in r.signals and "displacement" in r.signals]
+    if with_loop:
+        figs.append(Figure("hysteresis.png", "Hysteresis loop (Figs 27, 30)",
+                           "Displacement against measured temperature, every run.", hysteresis_loop(with_loop)))
+    ident = [r for r in runs if "model_error" in r.signals]
+    if ident:
+        figs.append(Figure("identification_error.png", "Identification error (Fig. 28)",
+                           "The adaptive inverse model's identification error over time.",
+                           identification_error(ident)))
+    for r in runs:
+        kp = kp_theta(r)
+        if kp is not None:
+            theta, rng, src = kp
+            figs.append(Figure(f"kp_weights_{r.run_id[-6:]}.png", f"KP weights on the Preisach triangle (Fig. 31): {r.run_id}",
+                               f"Final weights θ_ij from {src}; K = {theta.shape[0]}, input range "
+                               f"{rng[0]:g} to {rng[1]:g}.", kp_weights(theta, rng, f"KP weights — {r.run_id}")))
+        if is_glomap_run(r):
+            g = glomap_trajectory(r)
+            if g is not None:
+                t, coef, names = g
+                figs.append(Figure(f"glomap_coefficients_{r.run_id[-6:]}.png",
+                                   f"GLO-MAP coefficients over time (Fig. 25): {r.run_id}",
+                                   "Each coefficient of the adaptive inverse GLO-MAP model, from weights.parquet.",
+                                   glomap_coefficients(t, coef, names, f"GLO-MAP coefficients — {r.run_id}")))
+    return figs

@@ -1,0 +1,91 @@
+"""``smaexp report``: the thesis's comparison tables, figures and HTML from a suite or runs."""
+
+from __future__ import annotations
+
+import os
+from dataclasses import replace
+from pathlib import Path
+from typing import Annotated, Callable, Optional, Sequence
+
+import typer
+
+from ..errors import UsageError
+
+DataOpt = Annotated[Path, typer.Option("--data", help="data root (runs in DATA/runs/<run_id>)")]
+
+
+def make_report(items: Sequence[str], data_root: str | os.PathLike, out_dir: str | os.PathLike, *,
+                overrides: Sequence[str] = (), skip_s: float | None = None, name: str | None = None,
+                figures: bool = True, on_event: Callable[[str, str, str], None] | None = None):
+    """Resolve (and run what is missing), compute, draw and write the report folder.
+
+    Writes ``report.md``, ``metrics.csv``, ``metrics.json``, ``report.html`` and the figure PNGs
+    into ``out_dir``, each atomically. Returns ``(report, figure list, run refs)``.
+    """
+    from ..analysis import report as R
+    from ..run.files import atomic_write, atomic_write_text
+
+    refs, suite = R.resolve_runs(items, data_root, overrides=overrides, on_event=on_event)
+    window = suite.window if suite is not None else R.MetricsWindow()
+    if skip_s is not None:
+        if not skip_s >= 0:
+            raise UsageError(f"--skip must be a number of seconds >= 0, got {skip_s!r}")
+        window = replace(window, skip_s=float(skip_s))
+    runs = [R.load_run(ref) for ref in refs]
+    rep = R.compute_report(runs, window, name=name or (suite.name if suite else Path(out_dir).name))
+    figs = []
+    if figures:
+        from ..analysis.figures import report_figures
+        figs = report_figures(runs, window.skip_for)
+    from ..analysis.html import render_html
+
+    out = Path(out_dir)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UsageError(f"cannot create the output folder {out} ({exc.strerror or exc})") from None
+    for f in figs:
+        atomic_write(out / f.name, lambda tmp, b=f.png: Path(tmp).write_bytes(b))
+    atomic_write_text(out / "metrics.csv", R.metric_rows_csv(rep.rows))
+    atomic_write_text(out / "metrics.json", R.metric_rows_json(rep))
+    atomic_write_text(out / "report.md", R.render_markdown(rep, [(f.name, f.title) for f in figs]))
+    atomic_write_text(out / "report.html", render_html(rep, figs))
+    return rep, figs, refs
+
+
+def register(app: typer.Typer) -> None:
+    @app.command()
+    def report(items: Annotated[list[str], typer.Argument(
+                   help="suite files, spec files or run ids", metavar="SUITE_OR_RUNS...")],
+               out: Annotated[Optional[Path], typer.Option(
+                   "--out", help="output folder (default reports/<suite name>)")] = None,
+               data: DataOpt = Path("data"),
+               set_: Annotated[Optional[list[str]], typer.Option(
+                   "--set", help="override every suite spec: key.path=value (repeatable)")] = None,
+               skip: Annotated[Optional[float], typer.Option(
+                   "--skip", help="sinusoid metrics window: skip the first SKIP s (default: the suite's, else 20)")] = None,
+               no_figures: Annotated[bool, typer.Option("--no-figures", help="tables only")] = False) -> None:
+        """Compare controllers as in the thesis (Table 4, Fig. 32): run what the suite lacks
+        (reusing stored runs of the same spec hash and seed), then write report.md, report.html,
+        metrics.csv, metrics.json and the figures into the output folder."""
+        def tell(kind: str, name: str, run_id: str) -> None:
+            if kind == "running":
+                typer.echo(f"running  {name}", err=True)
+            else:
+                typer.echo(f"{kind:<8} {run_id}", err=True)
+
+        target = out
+        if target is None:
+            first = Path(items[0]) if items else Path("report")
+            target = Path("reports") / (first.stem if first.suffix in (".yaml", ".yml") else "report")
+        rep, figs, refs = make_report(items, data, target, overrides=set_ or [], skip_s=skip,
+                                      figures=not no_figures, on_event=tell)
+        n_ran = sum(r.source == "ran" for r in refs)
+        typer.echo(f"report   {target}  ({len(refs)} runs, {n_ran} new; {len(figs)} figures)")
+        for t in rep.tables:
+            if t.key == "sinusoid":
+                for row in t.rows:
+                    if row[0].endswith("(cm), ours") or row[0].endswith("(cm), thesis"):
+                        typer.echo("  " + row[0].ljust(38) + "  ".join(c.rjust(10) for c in row[1:]))
+        for p in rep.problems:
+            typer.echo(f"warning: {p}", err=True)
