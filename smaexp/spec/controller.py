@@ -8,6 +8,7 @@ from pydantic import Field, model_validator
 
 from ..control import pid
 from .base import Section
+from .controller_inverse import IdentifyGloMapCtrl, IdentifyKPCtrl, InverseGloMapCtrl, InverseKPCtrl
 
 
 class _Ctrl(Section):
@@ -61,5 +62,5 @@ class OpenLoopCtrl(_Ctrl):
     reference_unit = "V"
 
 
-Controller = Annotated[Union[DisplacementPIDCtrl, TemperaturePIDCtrl, OpenLoopCtrl],
+Controller = Annotated[Union[DisplacementPIDCtrl, TemperaturePIDCtrl, OpenLoopCtrl, InverseKPCtrl, InverseGloMapCtrl, IdentifyKPCtrl, IdentifyGloMapCtrl],
                        Field(discriminator="kind")]
