@@ -60,7 +60,8 @@ class Safety:
         self._vrange: dict[str, list[float]] = {}
 
     def _trip(self, t: float, channel: str, value: float, limit: Any, what: str) -> float:
-        self.trip = {"time": t, "channel": channel, "value": value, "limit": limit, "interlock": what,
+        shown = value if math.isfinite(value) else str(value)  # JSON has no NaN: "nan", "inf"
+        self.trip = {"time": t, "channel": channel, "value": shown, "limit": limit, "interlock": what,
                      "reason": f"safety trip at t={t:.3f} s: {channel} {what} "
                                f"(value {value:.6g}, limit {limit})"}
         return 0.0

@@ -6,6 +6,7 @@ the data folder, viewers to reach), so a bad input never leaves a folder that lo
 
 from __future__ import annotations
 
+import json
 import os
 import socket
 import time
@@ -150,6 +151,8 @@ def _close(run_dir: Path, meta: dict, built: Built, sinks: list, result: LoopRes
             raise
         except Exception as exc:  # noqa: BLE001
             problems.append(f"saving the controller's model failed: {exc}")
+    if result.trip:
+        parquet.extra_metadata["smaexp.trip"] = json.dumps(result.trip)
     if skip_compact:
         parquet.flush()
     else:

@@ -122,6 +122,8 @@ class ParquetSink:
         self.on_flush = on_flush
         self.rows_written = 0
         self.last_t: float | None = None
+        #: key/value pairs added to the compacted file's schema metadata (status, safety trip)
+        self.extra_metadata: dict[str, str] = {}
 
     def open(self, run_id: str, channels: Sequence[Channel], meta: Mapping[str, object]) -> None:
         self.schema = arrow_schema(channels, {"smaexp.run_id": run_id})
@@ -156,10 +158,10 @@ class ParquetSink:
 
     def close(self, status: str) -> None:
         self.flush()
-        compact(self.run_dir)
+        compact(self.run_dir, {"smaexp.status": status, **self.extra_metadata})
 
 
-def compact(run_dir: Path) -> Path | None:
+def compact(run_dir: Path, metadata: Mapping[str, str] | None = None) -> Path | None:
     """Merge ``signals.parts/`` into ``signals.parquet`` (atomically) and remove the parts."""
     run_dir = Path(run_dir)
     parts_dir = run_dir / PARTS
@@ -171,6 +173,10 @@ def compact(run_dir: Path) -> Path | None:
         return target if target.exists() else None
     tables = [pq.read_table(p) for p in parts]
     table = pa.concat_tables(tables)
+    if metadata:
+        md = dict(table.schema.metadata or {})
+        md.update({k.encode(): str(v).encode() for k, v in metadata.items()})
+        table = table.replace_schema_metadata(md)
     atomic_write(target, lambda tmp: pq.write_table(table, tmp, row_group_size=65536))
     shutil.rmtree(parts_dir, ignore_errors=True)
     return target

@@ -1,0 +1,140 @@
+"""Every interlock trips on its fault with the voltage at 0 in that step, recorded in
+meta.json and in the dataset; faults that need no trip let the run go on."""
+
+import json
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+
+from smaexp.run import store
+from smaexp.run.session import execute
+from smaexp.safety import Safety
+from smaexp.spec import loads_spec
+
+SPEC = """\
+name: safety
+seed: 2
+duration: 12.0
+dt: 0.002
+reference: {kind: constant, value: 8.0}
+plant:
+  kind: simulated_wire
+  faults: [FAULTS]
+controller: {kind: pid_displacement, kp: 4.0, ki: 10.0}
+"""
+
+
+def run_with(tmp_path, faults="", overrides=()):
+    ls = loads_spec(SPEC.replace("FAULTS", faults), "safety.yaml", list(overrides))
+    out = execute(ls, tmp_path / "data")
+    df = store.load_signals(out.run_dir)
+    return out, df
+
+
+def assert_tripped(out, df, channel, interlock_words, after_s):
+    meta = out.meta
+    assert meta["status"] == "aborted", meta["reason"]
+    trip = meta["trip"]
+    assert trip["channel"] == channel
+    assert interlock_words in trip["interlock"]
+    assert trip["time"] >= after_s - 1e-9
+    assert df["voltage"].iloc[-1] == 0.0  # the trip's own step commands 0 V
+    assert df["t"].iloc[-1] == pytest.approx(trip["time"])
+    # and the dataset records it too
+    md = pq.read_schema(out.run_dir / "signals.parquet").metadata
+    assert json.loads(md[b"smaexp.trip"])["channel"] == channel
+    assert md[b"smaexp.status"] == b"aborted"
+    on_disk = json.loads((out.run_dir / "meta.json").read_text())
+    assert on_disk["trip"] == trip
+
+
+@pytest.mark.parametrize("channel", ["temperature", "displacement"])
+def test_dropout_trips_non_finite_reading(tmp_path, channel):
+    out, df = run_with(tmp_path, f"{{kind: dropout, at: 4.0, channel: {channel}, duration: 1.0}}")
+    assert_tripped(out, df, channel, "not finite", 4.0)
+    assert out.meta["trip"]["time"] == pytest.approx(4.0, abs=0.003)
+
+
+def test_open_thermocouple_trips_sensor_range(tmp_path):
+    out, df = run_with(tmp_path, "{kind: open_thermocouple, at: 3.0}")
+    assert_tripped(out, df, "temperature", "physical range", 3.0)
+
+
+def test_stuck_thermocouple_trips_after_stuck_s(tmp_path):
+    # a stuck temperature under displacement control: the drive keeps moving, the reading not
+    spec = SPEC.replace("{kind: constant, value: 8.0}",
+                        "{kind: sine, offset: 8.0, amplitude: 3.0, frequency_hz: 0.5}")
+    out = execute(loads_spec(spec.replace("FAULTS", "{kind: stuck, at: 3.0, channel: temperature}"),
+                             "safety.yaml", ["safety.stuck_s=1.0"]), tmp_path / "data")
+    df = store.load_signals(out.run_dir)
+    assert_tripped(out, df, "temperature", "stuck", 4.0)
+    assert out.meta["trip"]["time"] < 4.5
+
+
+def test_noise_burst_trips_jump(tmp_path):
+    out, df = run_with(tmp_path, "{kind: noise_burst, at: 5.0, channel: temperature, sigma: 40.0, duration: 1.0}")
+    assert_tripped(out, df, "temperature", "jumped", 5.0)
+
+
+def test_wire_break_trips_displacement(tmp_path):
+    out, df = run_with(tmp_path, "{kind: wire_break, at: 5.0}")
+    assert_tripped(out, df, "displacement", "", 5.0)
+    assert out.meta["trip"]["interlock"] in ("jumped faster than physics allows", "below displacement_min_mm")
+
+
+def test_ambient_step_trips_max_temperature(tmp_path):
+    out, df = run_with(tmp_path, "{kind: ambient_step, at: 2.0, ambient_c: 150.0}")
+    assert_tripped(out, df, "temperature", "max_temperature_c", 2.0)
+
+
+def test_load_change_needs_no_trip_and_the_loop_recovers(tmp_path):
+    out, df = run_with(tmp_path, "{kind: load_change, at: 4.0, mass_g: 800.0}")
+    assert out.meta["status"] == "completed"
+    err = (df["reference"] - df["displacement"]).abs()
+    # the heavier load shifts the loop (stress-induced martensite); PI + hysteresis then hunts
+    # in a slow limit cycle, but stays near the reference
+    assert err[df["t"] > 5.0].max() < 0.5
+    assert df["temperature"][df["t"] > 5.0].mean() != pytest.approx(df["temperature"][(df["t"] > 2) & (df["t"] < 4)].mean(), abs=0.5)
+
+
+def test_current_and_power_limits(tmp_path):
+    out, df = run_with(tmp_path, overrides=["safety.max_current_a=0.5"])
+    assert_tripped(out, df, "current", "max_current_a", 0.0)
+    out, df = run_with(tmp_path, overrides=["safety.max_power_w=0.5"])
+    assert_tripped(out, df, "power", "max_power_w", 0.0)
+
+
+def test_displacement_limit(tmp_path):
+    out, df = run_with(tmp_path, overrides=["safety.displacement_max_mm=5.0"])
+    assert_tripped(out, df, "displacement", "displacement_max_mm", 0.0)
+
+
+def test_no_fault_no_trip(tmp_path):
+    out, df = run_with(tmp_path)
+    assert out.meta["status"] == "completed" and out.meta["trip"] is None
+
+
+# ---------------------------------------------------------------- the interlock logic alone
+
+def test_nan_command_trips_and_later_steps_stay_at_zero():
+    s = Safety()
+    meas = {"temperature": 30.0, "displacement": 1.0}
+    assert s.check(0.0, meas, float("nan")) == 0.0
+    assert s.trip["channel"] == "voltage"
+    assert s.check(0.001, meas, 3.0) == 0.0  # latched
+
+
+def test_voltage_is_clamped_not_tripped():
+    s = Safety(max_voltage_v=5.0)
+    assert s.check(0.0, {"temperature": 30.0, "displacement": 1.0}, 9.0) == 5.0
+    assert s.trip is None and s.clamped == 1
+    assert s.check(0.001, {"temperature": 30.0, "displacement": 1.0}, -2.0) == 0.0
+
+
+def test_constant_reading_with_constant_drive_is_not_stuck():
+    s = Safety(stuck_s=1.0)
+    meas = {"temperature": 50.0, "displacement": 4.0}
+    for k in range(3000):
+        assert s.check(k * 1e-3, meas, 2.0) == 2.0
+    assert s.trip is None
