@@ -6,7 +6,8 @@ C-contiguous float64 array (one compiled signature per kernel); scalars are floa
 
 KP memory layout: ``kappa`` is a full K x K array of which only the upper triangle
 (i <= j) is used; the lower triangle stays exactly zero. ``state[0]`` holds the previous input
-(``-inf`` after a reset, so that the first sample counts as rising).
+(``-inf`` after a reset, so that the first sample counts as rising). The ridge
+``r(x) = clip(x / a, 0, 1)`` of eq. (14) is computed as ``clip(x * inv_a, 0, 1)``.
 """
 
 from __future__ import annotations
@@ -21,47 +22,80 @@ _JIT = dict(cache=True, nogil=True)
 # KP operators, eqs (13)-(17)
 # ----------------------------------------------------------------------------------------------
 
-@njit(**_JIT)
-def _ridge(x, inv_a):
-    """Ridge function r(x) = clip(x / a, 0, 1), eq. (14), with ``inv_a = 1 / a``."""
-    return min(max(x * inv_a, 0.0), 1.0)
-
-
-@njit(**_JIT)
-def _kp_advance(kappa, s, inv_a, state, u, rv):
-    """Advance every operator by one input sample, eq. (16); the caller checked u is finite.
+@njit(inline="always", **_JIT)
+def _rise_row(kappa, theta, rv, i, K):
+    """Row i, rising input: kappa_ij = max(kappa_ij, r(u - s_j)) for j >= i; returns the
+    row's sum theta_ij kappa_ij and sum kappa_ij^2 (four interleaved accumulators)."""
+    a0 = 0.0; a1 = 0.0; a2 = 0.0; a3 = 0.0
+    q0 = 0.0; q1 = 0.0; q2 = 0.0; q3 = 0.0
+    j = i
+    while j + 3 < K:
+        k0 = max(kappa[i, j], rv[j]); k1 = max(kappa[i, j + 1], rv[j + 1])
+        k2 = max(kappa[i, j + 2], rv[j + 2]); k3 = max(kappa[i, j + 3], rv[j + 3])
+        kappa[i, j] = k0; kappa[i, j + 1] = k1; kappa[i, j + 2] = k2; kappa[i, j + 3] = k3
+        a0 += theta[i, j] * k0; a1 += theta[i, j + 1] * k1
+        a2 += theta[i, j + 2] * k2; a3 += theta[i, j + 3] * k3
+        q0 += k0 * k0; q1 += k1 * k1; q2 += k2 * k2; q3 += k3 * k3
+        j += 4
+    while j < K:
+        k0 = max(kappa[i, j], rv[j]); kappa[i, j] = k0
+        a0 += theta[i, j] * k0; q0 += k0 * k0
+        j += 1
+    return (a0 + a1) + (a2 + a3), (q0 + q1) + (q2 + q3)
+@njit(inline="always", **_JIT)
+def _fall_row(kappa, theta, r, i, K):
+    """Row i, falling input: kappa_ij = min(kappa_ij, r(u - s_i)) for j >= i (r = 1 leaves
+    the row unchanged); returns the row's two sums as :func:`_rise_row`."""
+    a0 = 0.0; a1 = 0.0; a2 = 0.0; a3 = 0.0
+    q0 = 0.0; q1 = 0.0; q2 = 0.0; q3 = 0.0
+    j = i
+    while j + 3 < K:
+        k0 = min(kappa[i, j], r); k1 = min(kappa[i, j + 1], r)
+        k2 = min(kappa[i, j + 2], r); k3 = min(kappa[i, j + 3], r)
+        kappa[i, j] = k0; kappa[i, j + 1] = k1; kappa[i, j + 2] = k2; kappa[i, j + 3] = k3
+        a0 += theta[i, j] * k0; a1 += theta[i, j + 1] * k1
+        a2 += theta[i, j + 2] * k2; a3 += theta[i, j + 3] * k3
+        q0 += k0 * k0; q1 += k1 * k1; q2 += k2 * k2; q3 += k3 * k3
+        j += 4
+    while j < K:
+        k0 = min(kappa[i, j], r); kappa[i, j] = k0
+        a0 += theta[i, j] * k0; q0 += k0 * k0
+        j += 1
+    return (a0 + a1) + (a2 + a3), (q0 + q1) + (q2 + q3)
+@njit(inline="always", **_JIT)
+def _kp_advance(kappa, theta, s, inv_a, state, u, rv):
+    """Advance every operator by one (finite) input sample, eq. (16), and return the output
+    ``sum theta_ij kappa_ij`` (eq. (17)) and ``kappa.kappa``.
 
     Rising input: kappa_ij = max(kappa_ij, r(u - s_j)); falling: kappa_ij = min(kappa_ij,
-    r(u - s_i)); equal: unchanged. ``rv`` is scratch of length K.
+    r(u - s_i)); equal: unchanged. ``rv`` is scratch of length K. The sums use a fixed
+    order (four interleaved accumulators per row, then rows in order), so every entry point
+    (step, predict, adapt) gives bit-identical results.
     """
     K = s.shape[0]
     prev = state[0]
+    y = 0.0
+    kk = 0.0
     if u > prev:
         for j in range(K):
-            rv[j] = _ridge(u - s[j], inv_a)
+            rv[j] = min(max((u - s[j]) * inv_a, 0.0), 1.0)
         for i in range(K):
-            for j in range(i, K):
-                k = kappa[i, j]
-                r = rv[j]
-                kappa[i, j] = k if k > r else r
+            a, q = _rise_row(kappa, theta, rv, i, K)
+            y += a
+            kk += q
     elif u < prev:
         for i in range(K):
-            r = _ridge(u - s[i], inv_a)
-            for j in range(i, K):
-                k = kappa[i, j]
-                kappa[i, j] = k if k < r else r
+            r = min(max((u - s[i]) * inv_a, 0.0), 1.0)
+            a, q = _fall_row(kappa, theta, r, i, K)
+            y += a
+            kk += q
+    else:
+        for i in range(K):
+            a, q = _fall_row(kappa, theta, 1.0, i, K)
+            y += a
+            kk += q
     state[0] = u
-
-
-@njit(**_JIT)
-def _kp_output(kappa, theta):
-    """Model output sum_{i<=j} theta_ij kappa_ij, eq. (17)."""
-    K = kappa.shape[0]
-    y = 0.0
-    for i in range(K):
-        for j in range(i, K):
-            y += theta[i, j] * kappa[i, j]
-    return y
+    return y, kk
 
 
 @njit(**_JIT)
@@ -70,31 +104,8 @@ def kp_step(kappa, theta, s, inv_a, state, u):
     not finite."""
     if not np.isfinite(u):
         return np.nan
-    K = s.shape[0]
-    prev = state[0]
-    y = 0.0
-    if u > prev:
-        for i in range(K):
-            for j in range(i, K):
-                r = min(max((u - s[j]) * inv_a, 0.0), 1.0)
-                k = kappa[i, j]
-                k = k if k > r else r
-                kappa[i, j] = k
-                y += theta[i, j] * k
-    elif u < prev:
-        for i in range(K):
-            r = min(max((u - s[i]) * inv_a, 0.0), 1.0)
-            for j in range(i, K):
-                k = kappa[i, j]
-                k = k if k < r else r
-                kappa[i, j] = k
-                y += theta[i, j] * k
-    else:
-        for i in range(K):
-            for j in range(i, K):
-                y += theta[i, j] * kappa[i, j]
-    state[0] = u
-    return y
+    rv = np.empty(s.shape[0])
+    return _kp_advance(kappa, theta, s, inv_a, state, u, rv)[0]
 
 
 @njit(**_JIT)
@@ -103,40 +114,13 @@ def kp_run(kappa, theta, s, inv_a, state, u, out):
 
     Output is NaN (memory kept) where the input is not finite.
     """
-    K = s.shape[0]
-    rv = np.empty(K)
-    prev = state[0]
+    rv = np.empty(s.shape[0])
     for n in range(u.shape[0]):
         x = u[n]
-        if not np.isfinite(x):
-            out[n] = np.nan
-            continue
-        y = 0.0
-        if x > prev:
-            for j in range(K):
-                rv[j] = min(max((x - s[j]) * inv_a, 0.0), 1.0)
-            for i in range(K):
-                for j in range(i, K):
-                    k = kappa[i, j]
-                    r = rv[j]
-                    k = k if k > r else r
-                    kappa[i, j] = k
-                    y += theta[i, j] * k
-        elif x < prev:
-            for i in range(K):
-                r = min(max((x - s[i]) * inv_a, 0.0), 1.0)
-                for j in range(i, K):
-                    k = kappa[i, j]
-                    k = k if k < r else r
-                    kappa[i, j] = k
-                    y += theta[i, j] * k
+        if np.isfinite(x):
+            out[n] = _kp_advance(kappa, theta, s, inv_a, state, x, rv)[0]
         else:
-            for i in range(K):
-                for j in range(i, K):
-                    y += theta[i, j] * kappa[i, j]
-        prev = x
-        out[n] = y
-    state[0] = prev
+            out[n] = np.nan
 
 
 @njit(**_JIT)
@@ -145,10 +129,11 @@ def kp_regressors(kappa, s, inv_a, state, u, reg):
     over i <= j) after sample n. Rows of non-finite samples repeat the unchanged memory."""
     K = s.shape[0]
     rv = np.empty(K)
+    zero = np.zeros((K, K))
     for n in range(u.shape[0]):
         x = u[n]
         if np.isfinite(x):
-            _kp_advance(kappa, s, inv_a, state, x, rv)
+            _kp_advance(kappa, zero, s, inv_a, state, x, rv)
         c = 0
         for i in range(K):
             for j in range(i, K):
@@ -161,26 +146,21 @@ def _kp_adapt_one(kappa, theta, s, inv_a, state, u, y, dt_gamma, lower, upper, r
     """One step of the normalized gradient law with projection, eqs. (25), (26), (29).
 
     Advances the memory with u, then e = y - theta.kappa, theta += dt gamma e kappa /
-    (1 + kappa.kappa) and clips each weight to [lower, upper]. Returns the a-priori error e;
-    NaN (and no weight change) when u or y is not finite (a non-finite u also keeps the memory).
+    (1 + kappa.kappa) and clips each weight to [lower, upper] (the caller keeps both within
+    the finite doubles, so a weight can never become inf or NaN). Returns the a-priori error
+    e; NaN (and no weight change) when u or y is not finite (a non-finite u also keeps the
+    memory); no weight change either if the step itself is not finite.
     """
     if not np.isfinite(u):
         return np.nan
-    _kp_advance(kappa, s, inv_a, state, u, rv)
+    yh, kk = _kp_advance(kappa, theta, s, inv_a, state, u, rv)
     if not np.isfinite(y):
         return np.nan
-    K = s.shape[0]
-    yh = 0.0
-    kk = 0.0
-    for i in range(K):
-        for j in range(i, K):
-            k = kappa[i, j]
-            yh += theta[i, j] * k
-            kk += k * k
     e = y - yh
     g = dt_gamma * e / (1.0 + kk)
     if not np.isfinite(g):
         return e
+    K = s.shape[0]
     for i in range(K):
         for j in range(i, K):
             t = theta[i, j] + g * kappa[i, j]
@@ -188,8 +168,7 @@ def _kp_adapt_one(kappa, theta, s, inv_a, state, u, y, dt_gamma, lower, upper, r
             hi = upper[i, j]
             t = lo if t < lo else t
             t = hi if t > hi else t
-            if np.isfinite(t):
-                theta[i, j] = t
+            theta[i, j] = t
     return e
 
 

@@ -211,8 +211,8 @@ def load_model(path, expected_kind: str | None = None):
     try:
         doc = json.loads(text)
     except json.JSONDecodeError as e:
-        raise ModelFileError(f"not valid JSON (truncated or corrupt?): {e.msg} at line "
-                             f"{e.lineno} column {e.colno}", file=p, line=e.lineno) from None
+        raise ModelFileError(f"not valid JSON (truncated or corrupt?): {e.msg} (line "
+                             f"{e.lineno}, column {e.colno})", file=p, line=e.lineno) from None
     model, prov = model_from_dict(doc, file=p)
     if expected_kind is not None and doc.get("kind") != expected_kind:
         raise ModelFileError(f"expected a {expected_kind!r} model, got {doc.get('kind')!r}",

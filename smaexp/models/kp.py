@@ -183,6 +183,9 @@ def thesis_ch4_plant() -> "KPModel":
 # The model
 # ----------------------------------------------------------------------------------------------
 
+_BIG = float(np.finfo(float).max)
+
+
 def _as_bound(b, K: int, default: float, name: str) -> np.ndarray:
     if b is None:
         return np.full((K, K), default)
@@ -315,8 +318,8 @@ class KPModel:
         self.grid_ = np.ascontiguousarray(lo + np.arange(K) * (hi - lo) / (K - 1))
         self.a_ = float(self.a) if self.a is not None else (hi - lo) / (K - 1)
         self._inv_a = 1.0 / self.a_
-        inf = np.full((K, K), np.inf)
-        self._free = (np.ascontiguousarray(-inf), np.ascontiguousarray(inf))
+        big = np.full((K, K), _BIG)
+        self._free = (np.ascontiguousarray(-big), np.ascontiguousarray(big))
         self._bounds_cache = (None, None, self._free)
         self._memory = KPMemory(self)
         self._setup_for = (self.K, tuple(self.input_range), self.a)
@@ -377,7 +380,10 @@ class KPModel:
         if np.any(np.isnan(lo)) or np.any(np.isnan(hi)) or np.any(lo > hi):
             raise SpecError("bounds must satisfy lower <= upper everywhere (no NaN)",
                             key="bounds")
-        pair = (np.ascontiguousarray(lo), np.ascontiguousarray(hi))
+        # infinite bounds become the largest finite double: clipping then also keeps every
+        # weight finite should an update overflow
+        pair = (np.ascontiguousarray(np.clip(lo, -_BIG, _BIG)),
+                np.ascontiguousarray(np.clip(hi, -_BIG, _BIG)))
         self._bounds_cache = (lower, upper, pair)
         return pair
 
@@ -549,7 +555,8 @@ class KPModel:
         R, t = R[ok], y[ok]
         lo, hi = self._bounds(lower, upper)
         iu = np.triu_indices(K)
-        lo_v, hi_v = lo[iu], hi[iu]
+        lo_v = np.where(lo[iu] <= -_BIG, -np.inf, lo[iu])
+        hi_v = np.where(hi[iu] >= _BIG, np.inf, hi[iu])
         if ridge > 0:
             R = np.vstack([R, math.sqrt(ridge) * np.eye(R.shape[1])])
             t = np.concatenate([t, np.zeros(R.shape[1])])
