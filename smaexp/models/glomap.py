@@ -208,6 +208,8 @@ class GloMapModel:
         return self
 
     def _gain(self, gain) -> tuple[float, np.ndarray]:
+        if type(gain) is float and gain >= 0 and gain < math.inf:  # fast path (1 kHz loops)
+            return gain, self._noG
         c = self._gain_cache
         if c[0] is gain and c[0] is not None:
             return c[1]
