@@ -78,9 +78,14 @@ def test_sigkill_leaves_readable_parts_and_incomplete_listing(tmp_path, data_roo
     assert parts
     last_write = max(p.stat().st_mtime for p in parts)
     assert killed_after - last_write <= FLUSH_S + 0.5
-    # the listing and repair path: compacting the parts gives the same rows
-    store.compact(run_dir)
+    # repair: the parts merge into signals.parquet with the same rows; the run stays incomplete
+    from smaexp.cli import main
+    assert main(["runs", "--data", str(data_root), "--repair"]) == 0
+    assert (run_dir / "signals.parquet").exists() and not (run_dir / "signals.parts").exists()
     assert store.load_signals(run_dir).equals(df)
+    meta = json.loads((run_dir / "meta.json").read_text())
+    assert meta["status"] == "incomplete" and meta["n_samples"] == len(df)
+    assert store.list_runs(data_root)[0]["status"] == "incomplete"
 
 
 def test_second_ctrl_c_skips_cleanup_but_dataset_stays_readable(tmp_path, data_root):

@@ -107,10 +107,18 @@ def register(app: typer.Typer) -> None:
 
     @app.command("runs")
     def runs_(data: DataOpt = Path("data"),
-              as_json: Annotated[bool, typer.Option("--json", help="machine-readable output")] = False) -> None:
+              as_json: Annotated[bool, typer.Option("--json", help="machine-readable output")] = False,
+              repair: Annotated[bool, typer.Option("--repair", help="merge the parts of incomplete runs "
+                                                   "(killed, crashed) into signals.parquet and close them")] = False) -> None:
         """List the stored runs."""
+        from ..run import store
         from ..run.store import list_runs
 
+        if repair:
+            for r in list_runs(data):
+                if r["status"] == "incomplete" and not (Path(r["path"]) / store.SIGNALS).exists():
+                    m = store.repair(Path(r["path"]))
+                    typer.echo(f"repaired {r['run_id']}: {m['n_samples']} samples", err=True)
         rows = list_runs(data)
         if as_json:
             keep = ("run_id", "name", "status", "reason", "start_time", "end_time", "seed", "controller",

@@ -256,6 +256,25 @@ def effective_status(meta: Mapping[str, Any]) -> str:
     return "incomplete" if stale else "running"
 
 
+def repair(run_dir: Path) -> dict[str, Any]:
+    """Close a run whose process died: merge its parts into ``signals.parquet`` and mark it
+    ``incomplete`` for good, with the number of samples recovered. Returns the new meta."""
+    run_dir = Path(run_dir)
+    meta = read_meta(run_dir)
+    if effective_status(meta) != "incomplete":
+        raise SmaexpError(f"run is {effective_status(meta)}, not incomplete: nothing to repair", file=str(run_dir))
+    compact(run_dir, {"smaexp.status": "incomplete"})
+    try:
+        n = read_signals_table(run_dir).num_rows
+    except DataFileError:
+        n = 0
+    meta.update(status="incomplete", n_samples=n, repaired_time=now_iso(),
+                reason=meta.get("reason") or f"the run's process ended without closing the run "
+                                              f"(killed or crashed); {n} samples recovered")
+    write_meta(run_dir, meta)
+    return meta
+
+
 def list_runs(data_root: str | os.PathLike) -> list[dict[str, Any]]:
     """Every run folder under ``<data>/runs`` with its meta (status made effective), oldest first."""
     root = runs_dir(data_root)
