@@ -201,12 +201,12 @@ def report_figures(runs: Sequence[RunData], skip_for) -> list[Figure]:
     """Every figure the runs support. ``skip_for(test) -> s`` gives each run's metrics window start."""
     figs: list[Figure] = []
     for test, label in (("sinusoid", "Sinusoid response (Fig. 33)"), ("step", "Step response (Fig. 32)"),
-                        ("other", "Other runs")):
+                        ("identification", "Identification runs (Ch. VI-A)"), ("other", "Other runs")):
         sel = [r for r in runs if r.test == test and "reference" in r.signals]
         if not sel:
             continue
-        figs.append(Figure(f"{test}_tracking.png", f"{label}: reference and displacement",
-                           "Reference (dashed) and measured displacement, one panel per run.", tracking(sel)))
+        figs.append(Figure(f"{test}_tracking.png", f"{label}: reference and response",
+                           "Reference (dashed) and the tracked measurement (displacement; temperature for identification runs), one panel per run.", tracking(sel)))
         figs.append(Figure(f"{test}_error.png", f"{label}: tracking error",
                            "Reference minus displacement; the dotted line marks where the metrics window starts.",
                            tracking_error(sel, [skip_for(test) for _ in sel])))
@@ -230,11 +230,12 @@ def report_figures(runs: Sequence[RunData], skip_for) -> list[Figure]:
                                f"Final weights θ_ij from {src}; K = {theta.shape[0]}, input range "
                                f"{rng[0]:g} to {rng[1]:g}.", kp_weights(theta, rng, f"KP weights — {r.run_id}")))
         if is_glomap_run(r):
-            g = glomap_trajectory(r)
-            if g is not None:
-                t, coef, names = g
-                figs.append(Figure(f"glomap_coefficients_{r.run_id[-6:]}.png",
-                                   f"GLO-MAP coefficients over time (Fig. 25): {r.run_id}",
-                                   "Each coefficient of the adaptive inverse GLO-MAP model, from weights.parquet.",
-                                   glomap_coefficients(t, coef, names, f"GLO-MAP coefficients — {r.run_id}")))
+            for group, t, coef, names in glomap_trajectory(r):
+                what = "rate model (eq. 42)" if group.startswith("rate") else "model (eq. 37)"
+                stem = group.rstrip("_") or "c"
+                figs.append(Figure(f"glomap_{stem}_{r.run_id[-6:]}.png",
+                                   f"GLO-MAP coefficients over time (Fig. 25), {what}: {r.run_id}",
+                                   f"Each coefficient ({names[0]}..{names[-1]}) of the adaptive inverse "
+                                   f"GLO-MAP {what}, from weights.parquet.",
+                                   glomap_coefficients(t, coef, names, f"GLO-MAP {what} — {r.run_id}")))
     return figs

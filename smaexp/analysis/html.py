@@ -34,7 +34,7 @@ def table_html(t: Table) -> str:
     head = "".join(f"<th>{escape(h)}</th>" for h in t.header)
     body = []
     for row in t.rows:
-        cls = ' class="thesis"' if row and "thesis" in row[0] and t.key == "sinusoid" else ""
+        cls = ' class="thesis"' if row and row[0].endswith(", thesis") else ""
         body.append(f"<tr{cls}>" + "".join(f"<td>{escape(c)}</td>" for c in row) + "</tr>")
     note = f'<p class="note">{escape(t.note)}</p>' if t.note else ""
     return (f'<h2 id="{escape(t.key)}">{escape(t.title)}</h2>\n<table><thead><tr>{head}</tr></thead>'

@@ -404,6 +404,8 @@ def controller_label(meta: Mapping[str, Any]) -> str:
     (adaptive inverse KP), ``O.P. network`` (adaptive inverse GLO-MAP), else the kind itself."""
     kind = str(meta.get("controller") or "")
     k = kind.lower()
+    if k.startswith("identify"):
+        return "O.P. identification" if "glomap" in k else ("KP identification" if "kp" in k else kind)
     if k.startswith("pid") or k in ("pi", "pi_displacement"):
         return "PI"
     if "glomap" in k or "polynomial" in k or "op_network" in k:
@@ -414,7 +416,12 @@ def controller_label(meta: Mapping[str, Any]) -> str:
 
 
 def test_kind(meta: Mapping[str, Any]) -> str:
-    """``sinusoid`` (sine reference: Table 4), ``step`` (step or staircase: Fig. 32), or ``other``."""
+    """``identification`` (an ``identify_*`` controller, or any run not tracking the
+    displacement), ``sinusoid`` (sine reference: Table 4), ``step`` (step or staircase:
+    Fig. 32), or ``other``."""
+    if str(meta.get("controller") or "").startswith("identify") or \
+            (meta.get("tracks") or "displacement") != "displacement":
+        return "identification"
     ref = str(meta.get("reference") or "")
     if ref == "sine":
         return "sinusoid"
@@ -586,20 +593,24 @@ def _step_table(rep_rows, runs, window) -> Table:
 
 def _ident_table(rep_rows, runs, window) -> Table | None:
     header = ["run", "controller", "test", "model files", "RMS identification error",
-              "max identification error", "unit"]
+              "max identification error", "unit", "model file fit_rms"]
     rows = []
     for r in runs:
         if "model_error" not in r.signals:
             continue
         models = ", ".join(f"{n} ({type(m).__name__})" for n, (m, _) in r.models.items()) or "—"
+        fit = "; ".join(f"{n}: {fmt(p.get('fit_rms'))} over the last {fmt(p.get('fit_rms_window_s'))} s"
+                        for n, (_, p) in r.models.items() if p.get("fit_rms") is not None) or "—"
         rows.append([r.run_id, r.label, r.test, models,
                      fmt(_value(rep_rows, r.run_id, "identification_rms_error")),
                      fmt(_value(rep_rows, r.run_id, "identification_max_error")),
-                     r.units.get("model_error", "")])
+                     r.units.get("model_error", ""), fit])
     if not rows:
         return None
     note = (f"model_error column (the inverse model's identification error, measured minus modelled) "
             f"of each adaptive run: metrics.error_stats(t, model_error, 0, skip=the run's window). "
+            f"model file fit_rms: the controller's own figure stored in the model file's provenance "
+            f"(its window, for reference; not recomputed here). "
             f"The thesis shows the identification only as plots (Figs 28-30: the adaptive KP model "
             f"'can follow the SMA output perfectly'), with no number.")
     return Table("identification", "Identification error of the adaptive inverse models", header, rows, note)
@@ -784,20 +795,26 @@ def kp_theta(run: RunData) -> tuple[np.ndarray, tuple[float, float], str] | None
     for n, (i, j) in idx.items():
         a, b = sorted((i - base, j - base))
         theta[a, b] = w[n][-1]
-    rng = run.spec.get("controller", {}).get("input_range") if isinstance(run.spec.get("controller"), dict) else None
+    ctrl = run.spec.get("controller") if isinstance(run.spec.get("controller"), dict) else {}
+    rng = ctrl.get("input_range_mm") or ctrl.get("input_range")
     rng = tuple(map(float, rng)) if rng else (0.0, float(K - 1))
     return theta, rng, "weights.parquet (last row)"
 
 
-def glomap_trajectory(run: RunData) -> tuple[np.ndarray, np.ndarray, list[str]] | None:
-    """GLO-MAP coefficients over time from ``weights.parquet``: ``(t, C (n_t x n_coef), names)``."""
+def glomap_trajectory(run: RunData) -> list[tuple[str, np.ndarray, np.ndarray, list[str]]]:
+    """GLO-MAP coefficients over time from ``weights.parquet``, one group per model (columns
+    ``c0..`` of eq. (37), ``rate_c0..`` of the rate model eq. (42)): a list of
+    ``(group prefix, t, C (n_t x n_coef), names)``; empty if the run has none."""
     w = run.weights
     if not w or "t" not in w:
-        return None
-    names = [n for n in w if n != "t"]
-    if not names:
-        return None
-    return w["t"], np.column_stack([w[n] for n in names]), names
+        return []
+    groups: dict[str, list[str]] = {}
+    for n in w:
+        if n == "t":
+            continue
+        m = re.match(r"^(.*?)(\d+)$", n)
+        groups.setdefault(m.group(1) if m else n, []).append(n)
+    return [(g, w["t"], np.column_stack([w[n] for n in names]), names) for g, names in groups.items()]
 
 
 def is_glomap_run(run: RunData) -> bool:

@@ -1,0 +1,345 @@
+"""`smaexp report`: outputs, numbers recomputed from the Parquet files, self-contained HTML
+(rendered in headless Chromium when available), reuse of stored runs, adaptive-run artifacts."""
+
+from __future__ import annotations
+
+import base64
+import csv
+import json
+import math
+import re
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+import pytest
+
+from smaexp.analysis import metrics as M
+from smaexp.analysis import report as R
+from smaexp.cli import main
+from smaexp.errors import SpecError
+
+ROOT = Path(__file__).resolve().parents[1]
+THESIS = ROOT / "experiments" / "thesis"
+SHORT = ["--set", "duration=24", "--set", "dt=0.002"]
+SKIP = 8.0
+
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+
+
+def _suite(folder: Path) -> Path:
+    p = folder / "suite.yaml"
+    p.write_text(f"name: small\nmetrics:\n  skip_s: {SKIP}\n  band: 0.05\nruns:\n"
+                 f"  - {THESIS / 'sine_pi.yaml'}\n  - spec: {THESIS / 'step_pi.yaml'}\n    label: PI\n")
+    return p
+
+
+def _md_tables(text: str) -> dict[str, list[list[str]]]:
+    """Markdown tables by their '## ' heading: list of rows (header first), cells stripped."""
+    out, title, rows = {}, None, []
+    for line in text.splitlines() + [""]:
+        if line.startswith("## "):
+            title, rows = line[3:].strip(), []
+        elif line.startswith("|") and title:
+            if not re.fullmatch(r"\|(---\|)+", line):
+                rows.append([c.strip() for c in line.strip("|").split(" | ")])
+        elif rows and title:
+            out[title] = rows
+            title, rows = None, []
+    return out
+
+
+def _cell(table, row_label, col_label):
+    header = table[0]
+    for row in table[1:]:
+        if row[0] == row_label:
+            return row[header.index(col_label)]
+    raise KeyError(row_label)
+
+
+def _run_signals(run_dir: Path) -> dict[str, np.ndarray]:
+    t = pq.read_table(Path(run_dir) / "signals.parquet")
+    return {n: t.column(n).to_numpy() for n in t.column_names}
+
+
+@pytest.fixture(scope="module")
+def small(tmp_path_factory):
+    base = tmp_path_factory.mktemp("report")
+    suite = _suite(base)
+    data, out = base / "data", base / "out"
+    rc = main(["report", str(suite), "--data", str(data), "--out", str(out)] + SHORT)
+    assert rc == 0
+    return {"base": base, "suite": suite, "data": data, "out": out}
+
+
+def test_writes_the_four_kinds_of_output(small):
+    out = small["out"]
+    for name in ("report.md", "metrics.csv", "metrics.json", "report.html"):
+        assert (out / name).stat().st_size > 0, name
+    pngs = sorted(out.glob("*.png"))
+    assert {"sinusoid_tracking.png", "step_tracking.png", "hysteresis.png"} <= {p.name for p in pngs}
+    for p in pngs:
+        assert p.read_bytes().startswith(PNG_MAGIC)
+    assert not list(out.glob(".*.tmp"))  # atomic writes leave no temporaries
+
+
+def test_sinusoid_table_recomputed_from_parquet_with_thesis_values(small):
+    out = small["out"]
+    doc = json.loads((out / "metrics.json").read_text())
+    sine = [r for r in doc["runs"] if r["test"] == "sinusoid"]
+    assert len(sine) == 1 and sine[0]["controller"] == "PI"
+    s = _run_signals(Path(sine[0]["path"]))
+    # independent oracle: numpy on the Parquet columns, with the stated window
+    m = s["t"] >= s["t"][0] + SKIP
+    e = s["reference"][m] - s["displacement"][m]
+    rms_mm, max_mm = float(np.sqrt(np.mean(e * e))), float(np.max(np.abs(e)))
+    assert M.rms_error(s["t"], s["reference"], s["displacement"], skip=SKIP) == pytest.approx(rms_mm, rel=1e-12)
+
+    md = (out / "report.md").read_text()
+    tab = _md_tables(md)["Sinusoid response: tracking error (thesis Table 4)"]
+    assert tab[0][1:] == ["PI", "KP model", "O.P. network"]
+    assert _cell(tab, "RMS tracking error (cm), ours", "PI") == f"{rms_mm / 10:.4g}"
+    assert _cell(tab, "Maximum tracking error (cm), ours", "PI") == f"{max_mm / 10:.4g}"
+    assert _cell(tab, "RMS tracking error (mm), ours", "PI") == f"{rms_mm:.4g}"
+    assert _cell(tab, "RMS tracking error: ours / thesis", "PI") == f"{rms_mm / 10 / 0.027:.3g}"
+    thesis_rms = [_cell(tab, "RMS tracking error (cm), thesis", c) for c in ("PI", "KP model", "O.P. network")]
+    thesis_max = [_cell(tab, "Maximum tracking error (cm), thesis", c) for c in ("PI", "KP model", "O.P. network")]
+    assert thesis_rms == ["0.027", "0.0248", "0.0287"]
+    assert thesis_max == ["0.1111", "0.1083", "0.1176"]
+    assert _cell(tab, "RMS tracking error (cm), ours", "KP model") == "not run"
+    assert f"the first {SKIP:g} s skipped" in md
+
+    rows = list(csv.DictReader((out / "metrics.csv").open()))
+    got = {r["metric"]: float(r["value"]) for r in rows if r["run_id"] == sine[0]["run_id"] and r["value"]}
+    assert got["rms_error"] == pytest.approx(rms_mm, rel=1e-12)
+    assert got["max_error"] == pytest.approx(max_mm, rel=1e-12)
+    assert got["n_samples"] == int(m.sum())
+    assert {r["unit"] for r in rows if r["metric"] == "rms_error"} == {"mm"}
+    js = {r["metric"]: r["value"] for r in doc["rows"] if r["run_id"] == sine[0]["run_id"]}
+    assert js["rms_error"] == got["rms_error"] and doc["window"]["skip_s"] == SKIP
+
+
+def test_step_table_recomputed_from_parquet(small):
+    out = small["out"]
+    doc = json.loads((out / "metrics.json").read_text())
+    step = [r for r in doc["runs"] if r["test"] == "step"][0]
+    s = _run_signals(Path(step["path"]))
+    rows = M.step_metrics(s["t"], s["reference"], s["displacement"], band=0.05, tail=0.2)
+    assert rows, "the short staircase must still contain steps"
+    tab = _md_tables((out / "report.md").read_text())["Step response (thesis Fig. 32)"]
+    for d in ("heating", "cooling"):
+        sel = [r for r in rows if r.direction == d]
+        rise = [r.rise_time for r in sel if math.isfinite(r.rise_time)]
+        ov = [r.overshoot_pct for r in sel if math.isfinite(r.overshoot_pct)]
+        ss = [r.steady_state_error for r in sel if math.isfinite(r.steady_state_error)]
+        exp_rise = f"{np.mean(rise):.4g}" if rise else "—"
+        exp_ov = f"{max(ov):.4g}" if ov else "—"
+        exp_ss = f"{np.mean(ss):.4g}" if ss else "—"
+        assert _cell(tab, f"{d} steps: rise time (mean)", "PI") == exp_rise
+        assert _cell(tab, f"{d} steps: overshoot (max)", "PI") == exp_ov
+        assert _cell(tab, f"{d} steps: steady-state error (mean)", "PI") == exp_ss
+    assert _cell(tab, "steps in the window", "PI") == str(len(rows))
+    assert "within 1 s" in _cell(tab, "heating steps: rise time (mean)", "thesis (Ch. VI-B, Fig. 32)")
+
+
+def test_provenance_names_every_run_seed_and_hash(small):
+    out = small["out"]
+    md = (out / "report.md").read_text()
+    runs = _md_tables(md)["Runs behind the numbers"]
+    doc = json.loads((out / "metrics.json").read_text())
+    for r in doc["runs"]:
+        meta = json.loads((Path(r["path"]) / "meta.json").read_text())
+        assert r["spec_hash"] == meta["spec_hash"] and r["seed"] == meta["seed"] == 1
+        row = [x for x in runs[1:] if x[0] == r["run_id"]][0]
+        assert row[4] == "1" and row[5] == meta["spec_hash"][7:23] and row[6] == "ran"
+    # the comparison paragraph is computed: it quotes our number and the thesis's
+    sine_rms = [x for x in doc["rows"] if x["test"] == "sinusoid" and x["metric"] == "rms_error"][0]["value"]
+    assert f"RMS {sine_rms / 10:.4g} cm vs 0.027 cm" in md
+
+
+def test_html_is_self_contained(small):
+    html = (small["out"] / "report.html").read_text()
+    assert not re.search(r"https?://", html)
+    assert not re.search(r"<(script|link|iframe)\b", html)
+    srcs = re.findall(r'src="([^"]*)"', html)
+    pngs = list(small["out"].glob("*.png"))
+    assert len(srcs) == len(pngs) > 0
+    for src in srcs:
+        assert src.startswith("data:image/png;base64,")
+        assert base64.b64decode(src.split(",", 1)[1]).startswith(PNG_MAGIC)
+    for v in ("0.027", "0.0248", "0.0287", "0.1111", "0.1083", "0.1176"):
+        assert f"<td>{v}</td>" in html
+
+
+CHROMIUM = shutil.which("chromium") or ("/usr/bin/chromium" if Path("/usr/bin/chromium").exists() else None)
+
+
+@pytest.mark.skipif(CHROMIUM is None, reason="chromium not installed")
+def test_html_renders_in_headless_chromium_with_figures(small, tmp_path):
+    shot = tmp_path / "shot.png"
+    cmd = [CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
+           "--disable-component-update", "--disable-sync", "--no-first-run", "--hide-scrollbars",
+           f"--user-data-dir={tmp_path / 'profile'}", "--window-size=1100,2400",
+           f"--screenshot={shot}", (small["out"] / "report.html").as_uri()]
+    subprocess.run(cmd, capture_output=True, timeout=120)
+    assert shot.exists() and shot.read_bytes().startswith(PNG_MAGIC)
+    import matplotlib.image as mpimg
+    img = mpimg.imread(shot)[..., :3]
+    # the figures are drawn in matplotlib's C0/C1 colours; the page's own styles are greys only,
+    # so such pixels exist only if the embedded images were decoded and shown
+    c0 = np.array([31, 119, 180]) / 255
+    c1 = np.array([255, 127, 14]) / 255
+    near = lambda c: np.count_nonzero(np.all(np.abs(img - c) < 0.08, axis=-1))  # noqa: E731
+    assert near(c0) > 200 and near(c1) > 200
+
+
+def test_second_report_runs_nothing_new(small, capsys):
+    before = sorted(p.name for p in (small["data"] / "runs").iterdir())
+    out2 = small["base"] / "out2"
+    rc = main(["report", str(small["suite"]), "--data", str(small["data"]), "--out", str(out2)] + SHORT)
+    assert rc == 0
+    after = sorted(p.name for p in (small["data"] / "runs").iterdir())
+    assert after == before
+    doc = json.loads((out2 / "metrics.json").read_text())
+    assert {r["source"] for r in doc["runs"]} == {"reused"}
+    assert "0 new" in capsys.readouterr().out
+    # a different override is a different spec hash: it must not reuse
+    spec_hash = R.content_hash
+    a = (Path(doc["runs"][0]["path"]) / "spec.yaml").read_text()
+    assert spec_hash(a) == spec_hash("# another header\n" + "\n".join(a.splitlines()[1:]))
+    assert spec_hash(a) != spec_hash(a.replace("seed: 1", "seed: 2"))
+
+
+def test_given_run_ids_and_skip_option(small, tmp_path):
+    doc = json.loads((small["out"] / "metrics.json").read_text())
+    ids = [r["run_id"] for r in doc["runs"]]
+    out = tmp_path / "given"
+    rc = main(["report", *ids, "--data", str(small["data"]), "--out", str(out), "--skip", "12", "--no-figures"])
+    assert rc == 0
+    d2 = json.loads((out / "metrics.json").read_text())
+    assert {r["source"] for r in d2["runs"]} == {"given"} and d2["window"]["skip_s"] == 12
+    sine = [r for r in d2["runs"] if r["test"] == "sinusoid"][0]
+    s = _run_signals(Path(sine["path"]))
+    v = [r["value"] for r in d2["rows"] if r["run_id"] == sine["run_id"] and r["metric"] == "rms_error"][0]
+    assert v == pytest.approx(M.rms_error(s["t"], s["reference"], s["displacement"], skip=12), rel=1e-12)
+    assert not list(out.glob("*.png"))
+    assert main(["report", "no-such-run", "--data", str(small["data"]), "--out", str(out)]) == 2
+
+
+# ---------------------------------------------------------------- adaptive runs' artifacts
+
+def _fake_adaptive(src_run: Path, data: Path, kind: str) -> Path:
+    """A copy of a PI run dressed as an adaptive run: a model_error column with a known value,
+    weights.parquet and a model file, as smaexp.control.inverse_artifacts writes them."""
+    from smaexp.models.files import save_model
+    from smaexp.models.glomap import GloMapModel
+    from smaexp.models.kp import KPModel
+
+    dst = data / "runs" / (src_run.name.replace("sine_pi", f"sine_{kind}"))
+    shutil.copytree(src_run, dst)
+    meta = json.loads((dst / "meta.json").read_text())
+    meta.update(run_id=dst.name, name=f"sine_{kind}", controller=kind)
+    (dst / "meta.json").write_text(json.dumps(meta))
+    tab = pq.read_table(dst / "signals.parquet")
+    n = tab.num_rows
+    err = np.where(np.arange(n) % 2 == 0, 3.0, -3.0)  # RMS 3, max 3, hand-derived
+    tab = tab.append_column(pa.field("model_error", pa.float64(), metadata={"unit": "C"}), pa.array(err))
+    pq.write_table(tab, dst / "signals.parquet")
+    (dst / "models").mkdir()
+    tw = np.arange(0, 24.0, 0.5)
+    if kind == "inverse_kp":
+        K = 4
+        theta = np.triu(np.arange(1.0, K * K + 1).reshape(K, K))
+        cols = {"t": tw}
+        for i in range(K):
+            for j in range(i, K):
+                cols[f"theta_{i}_{j}"] = np.full(tw.shape, theta[i, j])
+        model = KPModel(K=K, input_range=(0.0, 18.0))
+        model._setup()
+        model.set_weights(theta)
+        save_model(model, dst / "models" / "inverse_kp.json", provenance={"fit_rms": 0.5, "fit_rms_window_s": 6.0})
+    else:
+        model = GloMapModel(n_elements=1, degree=3, input_range=(0.0, 15.0), thesis_form=True)
+        model._setup()
+        model.set_weights(np.linspace(0, 1, model.n_coef))
+        cols = {"t": tw, **{f"c{k}": np.sin(tw + k) for k in range(model.n_coef)},
+                **{f"rate_c{k}": np.cos(tw + k) for k in range(model.n_coef)}}
+        save_model(model, dst / "models" / "inverse_glomap.json")
+    pq.write_table(pa.table(cols), dst / "weights.parquet")
+    return dst
+
+
+def test_adaptive_runs_identification_weights_and_coefficients(small, tmp_path):
+    doc = json.loads((small["out"] / "metrics.json").read_text())
+    sine_pi = Path([r for r in doc["runs"] if r["test"] == "sinusoid"][0]["path"])
+    data = tmp_path / "data"
+    (data / "runs").mkdir(parents=True)
+    pi = shutil.copytree(sine_pi, data / "runs" / sine_pi.name)
+    kp = _fake_adaptive(sine_pi, data, "inverse_kp")
+    gm = _fake_adaptive(sine_pi, data, "inverse_glomap")
+    out = tmp_path / "out"
+    assert main(["report", pi.name, kp.name, gm.name, "--data", str(data), "--out", str(out),
+                 "--skip", str(SKIP)]) == 0
+    md = (out / "report.md").read_text()
+    tabs = _md_tables(md)
+    ident = tabs["Identification error of the adaptive inverse models"]
+    rows = {r[0]: r for r in ident[1:]}
+    assert set(rows) == {kp.name, gm.name}
+    assert rows[kp.name][4] == "3" and rows[kp.name][5] == "3" and rows[kp.name][6] == "C"
+    assert "0.5 over the last 6 s" in rows[kp.name][7]
+    sine = tabs["Sinusoid response: tracking error (thesis Table 4)"]
+    assert sine[0][1:] == ["PI", "KP model", "O.P. network"]
+    assert _cell(sine, "RMS tracking error (cm), ours", "KP model") != "not run"
+    assert "Ranking by RMS error" in md
+    names = {p.name for p in out.glob("*.png")}
+    assert f"kp_weights_{kp.name[-6:]}.png" in names
+    assert {f"glomap_c_{gm.name[-6:]}.png", f"glomap_rate_c_{gm.name[-6:]}.png"} <= names
+    assert "identification_error.png" in names
+
+
+def test_kp_theta_from_weights_columns_and_model_file():
+    K = 3
+    theta = np.triu(np.arange(1.0, 10.0).reshape(3, 3))
+    w = {"t": np.array([0.0, 1.0])}
+    for i in range(K):
+        for j in range(i, K):
+            w[f"theta_{i}_{j}"] = np.array([0.0, theta[i, j]])
+    run = R.RunData(ref=R.RunRef("x", Path("."), "given"), meta={"controller": "inverse_kp"}, signals={},
+                    units={}, spec={"controller": {"input_range_mm": [0, 18]}}, weights=w)
+    got, rng, src = R.kp_theta(run)
+    np.testing.assert_array_equal(got, theta)  # last row, upper triangle at (i, j)
+    assert rng == (0.0, 18.0) and "weights.parquet" in src
+
+
+def test_labels_and_tests():
+    assert R.controller_label({"controller": "pid_displacement"}) == "PI"
+    assert R.controller_label({"controller": "inverse_kp"}) == "KP model"
+    assert R.controller_label({"controller": "inverse_glomap"}) == "O.P. network"
+    assert R.controller_label({"controller": "identify_kp"}) == "KP identification"
+    assert R.test_kind({"reference": "sine", "tracks": "displacement"}) == "sinusoid"
+    assert R.test_kind({"reference": "staircase"}) == "step"
+    assert R.test_kind({"reference": "sine", "controller": "identify_kp", "tracks": "temperature"}) == "identification"
+
+
+def test_suite_errors_are_one_line_spec_errors(tmp_path):
+    bad = tmp_path / "s.yaml"
+    bad.write_text("name: x\nrunz: []\n")
+    with pytest.raises(SpecError, match="runs"):
+        R.load_suite(bad)
+    bad.write_text(f"runs:\n  - {THESIS / 'sine_pi.yaml'}\nmetrics:\n  band: 2\n")
+    with pytest.raises(SpecError, match="metrics.band"):
+        R.load_suite(bad)
+    bad.write_text("runs:\n  - missing.yaml\n")
+    with pytest.raises(SpecError, match=r"runs\[0\]\.spec"):
+        R.load_suite(bad)
+    one = R.load_suite(THESIS / "sine_pi.yaml")  # a spec is a one-entry suite
+    assert len(one.entries) == 1 and one.window == R.MetricsWindow()
+
+
+@pytest.mark.skipif(not (THESIS / "suite.yaml").exists(), reason="the thesis suite file has not landed")
+def test_thesis_suite_file_loads():
+    suite = R.load_suite(THESIS / "suite.yaml")
+    assert suite.entries and all(e.spec.is_file() for e in suite.entries)
