@@ -239,3 +239,41 @@ def test_error_stats_and_settings_parsing_by_hand():
     assert parse_settings(["K=16", "input_range=0,1.8", "a=1e-3", "thesis_form=true"]) == {
         "K": 16, "input_range": ["0", "1.8"], "a": "1e-3", "thesis_form": True}
     assert parse_settings(["input_range=[0, 1.8]"]) == {"input_range": [0, 1.8]}
+
+
+KP_WIRE_SPEC = """\
+name: {name}
+seed: {seed}
+duration: 20
+dt: 0.01
+reference: {{kind: sine, offset: 2.0, amplitude: {amplitude}, frequency_hz: {freq}}}
+plant: {{kind: kp_wire, K: 17, input_range_c: [20, 100]}}
+controller: {{kind: open_loop_voltage}}
+"""
+
+
+def test_fit_on_runs_simulated_from_a_known_kp_plant(tmp_path, capsys):
+    """The kp_wire plant's displacement is a KP model of its temperature with K = 17 over
+    20..100 C: the same grid represents it exactly (training RMS at round-off); --validate
+    reports the error on a second run (operators the training never switched make it > 0),
+    and the printed value is numpy's RMS of the saved model on that run's data."""
+    data = tmp_path / "data"
+    ids = {}
+    for name, seed, amp, freq in (("kp-train", 1, 0.8, 0.1), ("kp-valid", 2, 0.6, 0.23)):
+        spec = tmp_path / f"{name}.yaml"
+        spec.write_text(KP_WIRE_SPEC.format(name=name, seed=seed, amplitude=amp, freq=freq))
+        assert main(["run", str(spec), "--data", str(data), "-q"]) == 0, capsys.readouterr().err
+        ids[name] = next(l for l in capsys.readouterr().out.splitlines() if l.startswith("run ")).split()[1]
+    code, out, err = _fit([ids["kp-train"], "--model", "kp", "--input", "temperature_true", "--output",
+                           "displacement_true", "--set", "K=17", "--set", "input_range=20,100",
+                           "--validate", ids["kp-valid"], "--data", str(data)], capsys)
+    assert code == 0, err
+    assert _stat(out, "train", "rms") < 1e-9
+    model, prov = load_model(Path(out.strip().splitlines()[-1].split(None, 1)[1]))
+    valid = pd.read_parquet(data / "runs" / ids["kp-valid"] / "signals.parquet")
+    y = valid["displacement_true"].to_numpy()
+    assert np.ptp(y) > 1.0  # the validation run does move through the hysteresis
+    rms = np.sqrt(np.mean((y - model.predict(valid["temperature_true"].to_numpy())) ** 2))
+    assert _stat(out, "validate", "rms") == pytest.approx(rms, rel=1e-3)
+    assert _stat(out, "validate", "relative") < 0.5
+    assert prov["source_runs"] == [ids["kp-train"]] and prov["validation_runs"] == [ids["kp-valid"]]

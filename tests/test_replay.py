@@ -234,3 +234,31 @@ def test_imported_csv_replays_through_smaexp_run(tmp_path, capsys):
     assert main(["validate", str(spec)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "replay.yaml:2: duration:" in err[0] and "at most 1.01 s" in err[0]
+
+
+@needs_union
+def test_a_simulated_run_replays_at_a_coarser_step(tmp_path, capsys):
+    """A stored simulated run (temperature unit "C") replayed at 2 dt with linear resampling:
+    every other recorded sample, exactly (the grid points coincide)."""
+    data = tmp_path / "data"
+    sim = tmp_path / "sim.yaml"
+    sim.write_text("name: sim\nduration: 2\ndt: 0.01\nreference: {kind: constant, value: 2.5}\n"
+                   "plant: {kind: kp_wire}\ncontroller: {kind: open_loop_voltage}\n")
+    assert main(["run", str(sim), "--data", str(data), "-q"]) == 0, capsys.readouterr().err
+    sim_id = next(l for l in capsys.readouterr().out.splitlines() if l.startswith("run ")).split()[1]
+    spec = tmp_path / "replay.yaml"
+    spec.write_text(SPEC.format(duration=2.0, run=sim_id, data=data).replace("dt: 0.01", "dt: 0.02")
+                    .replace("resample: exact", "resample: linear"))
+    assert main(["run", str(spec), "--data", str(data), "-q"]) == 0, capsys.readouterr().err
+    new_id = next(l for l in capsys.readouterr().out.splitlines() if l.startswith("run ")).split()[1]
+    src = pq.read_table(data / "runs" / sim_id / "signals.parquet").to_pandas()
+    rep = pq.read_table(data / "runs" / new_id / "signals.parquet").to_pandas()
+    assert len(rep) == 100
+    np.testing.assert_allclose(rep["temperature"], src["temperature"][::2], rtol=1e-12)
+    np.testing.assert_allclose(rep["displacement"], src["displacement"][::2], rtol=1e-12, atol=1e-12)
+    assert "voltage_recorded" in rep.columns and "current_recorded" in rep.columns
+    # exact at the coarser step is refused, naming the recording's step
+    spec.write_text(SPEC.format(duration=2.0, run=sim_id, data=data).replace("dt: 0.01", "dt: 0.02"))
+    assert main(["validate", str(spec)]) == 2
+    err = capsys.readouterr().err
+    assert "plant.resample" in err and "is 0.01 s" in err

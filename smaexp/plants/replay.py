@@ -65,6 +65,8 @@ _OUTPUTS: dict[str, tuple[str, str | None, str]] = {
     "reference": ("reference_recorded", None, "reference of the recording"),
 }
 _REQUIRED = ("displacement", "temperature")
+#: spellings of degrees Celsius in datasets (the simulated plants write "C", imports "degC")
+_CELSIUS = ("C", "degC", "deg C", "°C")
 
 
 class ReplayError(ValueError):
@@ -133,7 +135,7 @@ class ReplayPlant:
                 raise ReplayError(f"{source}: column {col} has {v.size} samples, time has {t.size}",
                                   "run")
             got = units.get(col)
-            if unit is not None and got not in (None, "", unit):
+            if unit is not None and got not in (None, "", unit) and not (unit == "degC" and got in _CELSIUS):
                 raise ReplayError(f"{source}: {col} is in {got!r}, a replay needs {unit!r}", "run")
             self.channels.append(Channel(name, unit or units.get(col, ""), "measurement", desc))
             cols.append(v)
