@@ -35,6 +35,12 @@ inverse model adapts). ``adapt=False`` freezes the weights (a fixed model from a
 the identification memory then still runs, so ``model_error`` is the fixed model's prediction
 error.
 
+Adaptation window (our addition, off by default). ``adapt_range = (d_min, d_max)`` (mm) adapts
+only while the measured displacement is inside it: where the wire is fully martensitic or
+fully austenitic the displacement is saturated and says nothing about the temperature, and
+the thesis's law would then drag every active weight towards whatever the temperature does.
+Outside the window the identification memory still runs and ``model_error`` is still logged.
+
 Safety of the command. Non-finite measurements never reach the weights (the models' adaptive
 steps skip the update for a non-finite input or target); the temperature command is always
 finite and clipped to ``[ambient_c, max_temperature_cmd_c]``; a non-finite reference holds the
@@ -88,7 +94,19 @@ class _InverseBase:
     _extra_channels: tuple[Channel, ...] = ()
 
     def _init_common(self, temp_pid, adapt, mode, ambient_c, max_temperature_cmd_c,
-                     weights_every_s, model_source) -> None:
+                     weights_every_s, adapt_range, model_source) -> None:
+        self.adapt_range = adapt_range
+        if adapt_range is None:
+            self._alo, self._ahi = -math.inf, math.inf
+        else:
+            try:
+                self._alo, self._ahi = (float(v) for v in adapt_range)
+            except (TypeError, ValueError):
+                raise SpecError(f"adapt_range must be (d_min, d_max) in mm, got {adapt_range!r}",
+                                key="adapt_range_mm") from None
+            if not self._alo < self._ahi:
+                raise SpecError(f"adapt_range must have d_min < d_max, got {adapt_range!r}",
+                                key="adapt_range_mm")
         self.temp_pid = temp_pid
         self.adapt = adapt
         self.mode = mode
@@ -217,6 +235,8 @@ class InverseKPController(_InverseBase):
         Clip range of the temperature command (deg C).
     weights_every_s : float
         Run time between recorded weights (s, > 0).
+    adapt_range : (float, float) or None
+        Adapt only while the measured displacement (mm) is inside; None = always (thesis).
     model_source : dict or None
         Where the initial model came from (e.g. ``{"model_file": path, "source_runs": [...]}``),
         copied into the saved model's provenance.
@@ -228,6 +248,7 @@ class InverseKPController(_InverseBase):
                  adapt: bool = True, temp_pid: TemperaturePID | None = None,
                  mode: str = "track", ambient_c: float = 20.0,
                  max_temperature_cmd_c: float = 100.0, weights_every_s: float = 0.1,
+                 adapt_range: tuple[float, float] | None = None,
                  model_source: dict | None = None):
         self.model = model
         self.gamma = gamma
@@ -250,7 +271,7 @@ class InverseKPController(_InverseBase):
         self._id = model.new_memory()
         self._cmd = model.new_memory()
         self._init_common(temp_pid, adapt, mode, ambient_c, max_temperature_cmd_c,
-                          weights_every_s, model_source)
+                          weights_every_s, adapt_range, model_source)
         self.reset()
 
     @property
@@ -287,7 +308,7 @@ class InverseKPController(_InverseBase):
     def step(self, t: float, reference: float, meas: Mapping[str, float], dt: float) -> dict[str, float]:
         d = meas["displacement"]
         T = meas["temperature"]
-        if self.adapt:
+        if self.adapt and self._alo <= d <= self._ahi:
             e = self._id.adapt_step(d, T, dt, self._gamma, self._lo, self._hi)
             pred = T - e if e == e else self._id.output()
         else:
@@ -324,7 +345,8 @@ class InverseGloMapController(_InverseBase):
     rate_tau_s : float
         Time constant (s, > 0) of the first-order filter on the sampled rates (measured
         displacement and temperature, and the reference).
-    adapt, temp_pid, mode, ambient_c, max_temperature_cmd_c, weights_every_s, model_source :
+    adapt, temp_pid, mode, ambient_c, max_temperature_cmd_c, weights_every_s, adapt_range,
+    model_source :
         As for :class:`InverseKPController`.
 
     Rate scaling: the thesis divides the rate by 10 (cm/s), i.e. 100 mm/s, into its [0, 1)
@@ -343,7 +365,8 @@ class InverseGloMapController(_InverseBase):
                  rate_tau_s: float = 0.05, adapt: bool = True,
                  temp_pid: TemperaturePID | None = None, mode: str = "track",
                  ambient_c: float = 20.0, max_temperature_cmd_c: float = 100.0,
-                 weights_every_s: float = 0.1, model_source: dict | None = None):
+                 weights_every_s: float = 0.1, adapt_range: tuple[float, float] | None = None,
+                 model_source: dict | None = None):
         self.model = model
         self.rate_model = rate_model
         self.gain = gain
@@ -376,7 +399,7 @@ class InverseGloMapController(_InverseBase):
         self._tau = tau
         self._x1 = np.zeros(1)
         self._init_common(temp_pid, adapt, mode, ambient_c, max_temperature_cmd_c,
-                          weights_every_s, model_source)
+                          weights_every_s, adapt_range, model_source)
         self.reset()
 
     def weight_matrix(self) -> np.ndarray:
@@ -428,7 +451,8 @@ class InverseGloMapController(_InverseBase):
         d = meas["displacement"]
         T = meas["temperature"]
         m = self.model
-        if self.adapt:
+        inside = self._alo <= d <= self._ahi
+        if self.adapt and inside:
             m.partial_fit(d, T, dt, self._gain)
             e = m.last_error_
             pred = T - e if e == e else self._predict1(m, d)
@@ -441,7 +465,7 @@ class InverseGloMapController(_InverseBase):
         if rm is not None:
             self._rates(d, T, reference, dt)
             finite = (d - d == 0.0) and (T - T == 0.0)
-            if self.adapt and finite:
+            if self.adapt and finite and inside:
                 rm.partial_fit(self._dd, self._dT, dt, self._rgain)
                 er = rm.last_error_
             elif finite:

@@ -67,6 +67,9 @@ class _InverseCtrl(Section):
     ambient_c: Optional[float] = Field(None, description="lower clip of the command (deg C); "
                                                          "None = the plant's ambient")
     max_temperature_cmd_c: float = Field(100.0, description="upper clip of the command (deg C)")
+    adapt_range_mm: Optional[tuple[float, float]] = Field(
+        None, description="adapt only while the measured displacement is inside (mm); "
+                          "None = always (thesis)")
     temp_pid: TempPIDSection = Field(default_factory=TempPIDSection)
 
     @model_validator(mode="after")
@@ -146,7 +149,7 @@ class _KPFields(_InverseCtrl):
             model, gamma=self.gamma, bounds=self.bounds, adapt=self.adapt,
             temp_pid=self.temp_pid.make(), mode=type(self).mode, ambient_c=ambient_c,
             max_temperature_cmd_c=self.max_temperature_cmd_c, weights_every_s=weights_every_s,
-            model_source=source)
+            adapt_range=self.adapt_range_mm, model_source=source)
 
 
 class _GloMapFields(_InverseCtrl):
@@ -192,7 +195,7 @@ class _GloMapFields(_InverseCtrl):
             rate_lead_s=self.rate_lead_s, rate_tau_s=self.rate_tau_s, adapt=self.adapt,
             temp_pid=self.temp_pid.make(), mode=type(self).mode, ambient_c=ambient_c,
             max_temperature_cmd_c=self.max_temperature_cmd_c, weights_every_s=weights_every_s,
-            model_source=source)
+            adapt_range=self.adapt_range_mm, model_source=source)
 
 
 class InverseKPCtrl(_KPFields):
