@@ -13,7 +13,7 @@ Channels (outputs of :meth:`ReplayPlant.step`):
 channel                unit    what
 =====================  ======  ==============================================================
 displacement           mm      recorded displacement (required in the recording)
-temperature            degC    recorded temperature (required in the recording)
+temperature            degC    recorded temperature (required; "C" is read as degC)
 voltage_recorded       V       the voltage applied in the recording (if recorded); the
                                runner's own ``voltage`` column is the new controller's command
 current_recorded       A       the recorded current (if recorded); kept apart from ``current``
