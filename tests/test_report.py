@@ -142,6 +142,12 @@ def test_step_table_recomputed_from_parquet(small):
         assert _cell(tab, f"{d} steps: overshoot (max)", "PI") == exp_ov
         assert _cell(tab, f"{d} steps: steady-state error (mean)", "PI") == exp_ss
     assert _cell(tab, "steps in the window", "PI") == str(len(rows))
+    detail = _md_tables((out / "report.md").read_text())["Step response, step by step"]
+    assert len(detail) - 1 == len(rows)
+    for cells, st in zip(detail[1:], rows):
+        assert cells[2] == f"{st.time:.4g}" and cells[4] == st.direction
+        assert cells[5] == (f"{st.rise_time:.4g}" if math.isfinite(st.rise_time) else "—")
+        assert cells[7] == (f"{st.settling_time:.4g}" if math.isfinite(st.settling_time) else "—")
     assert "within 1 s" in _cell(tab, "heating steps: rise time (mean)", "thesis (Ch. VI-B, Fig. 32)")
 
 
@@ -211,6 +217,19 @@ def test_second_report_runs_nothing_new(small, capsys):
     a = (Path(doc["runs"][0]["path"]) / "spec.yaml").read_text()
     assert spec_hash(a) == spec_hash("# another header\n" + "\n".join(a.splitlines()[1:]))
     assert spec_hash(a) != spec_hash(a.replace("seed: 1", "seed: 2"))
+
+
+def test_other_overrides_or_fresh_run_again(small, tmp_path):
+    before = set((small["data"] / "runs").iterdir())
+    rc = main(["report", str(THESIS / "sine_pi.yaml"), "--data", str(small["data"]), "--out",
+               str(tmp_path / "o"), "--set", "duration=12", "--set", "dt=0.002", "--no-figures", "--skip", "2"])
+    assert rc == 0
+    new = set((small["data"] / "runs").iterdir()) - before
+    assert len(new) == 1  # a different duration is a different spec: run, not reused
+    rc = main(["report", str(THESIS / "sine_pi.yaml"), "--data", str(small["data"]), "--out",
+               str(tmp_path / "o"), "--set", "duration=12", "--set", "dt=0.002", "--no-figures", "--fresh"])
+    assert rc == 0
+    assert len(set((small["data"] / "runs").iterdir()) - before) == 2
 
 
 def test_given_run_ids_and_skip_option(small, tmp_path):

@@ -270,13 +270,15 @@ def find_matching_run(data_root: str | os.PathLike, spec_hash: str, body_hash: s
 
 
 def resolve_runs(items: Sequence[str], data_root: str | os.PathLike, *, overrides: Sequence[str] = (),
-                 on_event: Callable[[str, str, str], None] | None = None) -> tuple[list[RunRef], Suite | None]:
+                 fresh: bool = False, on_event: Callable[[str, str, str], None] | None = None) -> tuple[list[RunRef], Suite | None]:
     """Turn command-line items (suite files, spec files, run ids) into runs, running what is missing.
 
     A ``.yaml``/``.yml`` item that exists is a suite (or a spec); anything else is a run id
     (see :func:`smaexp.run.store.find_run`). ``overrides`` (``key=value``) apply to every spec of
     a suite after the entry's own. ``on_event(kind, name, run_id)`` is told of each run as it is
-    ``reused``, ``running`` (before it starts), ``ran`` or ``given``. Returns the runs and the
+    ``reused``, ``running`` (before it starts), ``ran`` or ``given``. ``fresh=True`` runs every
+    suite spec anew (no reuse; e.g. after the plant's code changed, which the spec hash does
+    not capture). Returns the runs and the
     first suite (whose metrics window the report uses), or None.
     """
     from ..run import provenance, store
@@ -294,8 +296,8 @@ def resolve_runs(items: Sequence[str], data_root: str | os.PathLike, *, override
             for entry in suite.entries:
                 loaded = load_spec(entry.spec, list(entry.overrides) + list(overrides))
                 resolved = loaded.resolved_yaml()
-                found = find_matching_run(data_root, provenance.spec_hash(resolved), content_hash(resolved),
-                                          loaded.spec.seed)
+                found = None if fresh else find_matching_run(
+                    data_root, provenance.spec_hash(resolved), content_hash(resolved), loaded.spec.seed)
                 if found is not None:
                     refs.append(RunRef(found.name, found, "reused", entry.label))
                     tell("reused", loaded.spec.name, found.name)
@@ -591,6 +593,29 @@ def _step_table(rep_rows, runs, window) -> Table:
     return Table("step", "Step response (thesis Fig. 32)", header, rows, note)
 
 
+def _steps_detail_table(runs, window) -> Table | None:
+    """Every step of every step run (:func:`metrics.step_metrics` inside the window)."""
+    header = ["run", "controller", "step at (s)", "from → to", "direction", "rise time (s)",
+              "overshoot (%)", "settling time (s)", "steady-state error"]
+    rows = []
+    for r in runs:
+        s = r.signals
+        if r.tracks not in s or "reference" not in s or len(s["t"]) == 0:
+            continue
+        m = s["t"] >= s["t"][0] + window.step_skip_s
+        for st in M.step_metrics(s["t"][m], s["reference"][m], s[r.tracks][m], band=window.band,
+                                 tail=window.tail):
+            rows.append([r.run_id, r.label, fmt(st.time), f"{fmt(st.from_level)} → {fmt(st.to_level)} "
+                         f"{r.tracked_unit}", st.direction, fmt(st.rise_time), fmt(st.overshoot_pct),
+                         fmt(st.settling_time), f"{fmt(st.steady_state_error)} {r.tracked_unit}"])
+    if not rows:
+        return None
+    note = ("metrics.step_metrics(t, reference, displacement, band, tail) on the samples in the window; "
+            "the step table above aggregates these rows (means; overshoot: maximum). — = not reached "
+            "(no 90 % crossing, or not settled by the next step).")
+    return Table("steps", "Step response, step by step", header, rows, note)
+
+
 def _ident_table(rep_rows, runs, window) -> Table | None:
     header = ["run", "controller", "test", "model files", "RMS identification error",
               "max identification error", "unit", "model file fit_rms"]
@@ -698,11 +723,18 @@ def compute_report(runs: Sequence[RunData], window: MetricsWindow = MetricsWindo
     sine = [r for r in runs if r.test == "sinusoid"]
     step = [r for r in runs if r.test == "step"]
     tables = [_sine_table(rows, sine, window), _step_table(rows, step, window)]
+    detail = _steps_detail_table(step, window)
+    if detail is not None:
+        tables.append(detail)
     ident = _ident_table(rows, runs, window)
     if ident is not None:
         tables.append(ident)
     tables.append(_provenance_table(runs))
     problems = [f"{r.run_id}: {p}" for r in runs for p in r.problems]
+    for r in runs:
+        if r.meta.get("status") != "completed":
+            problems.append(f"{r.run_id}: status {r.meta.get('status')} ({r.meta.get('reason')}); "
+                            f"its numbers cover only what was recorded")
     for r in runs:
         if r.test == "other":
             problems.append(f"{r.run_id}: reference '{r.meta.get('reference')}' is neither a sinusoid "

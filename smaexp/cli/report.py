@@ -15,8 +15,8 @@ DataOpt = Annotated[Path, typer.Option("--data", help="data root (runs in DATA/r
 
 
 def make_report(items: Sequence[str], data_root: str | os.PathLike, out_dir: str | os.PathLike, *,
-                overrides: Sequence[str] = (), skip_s: float | None = None, name: str | None = None,
-                figures: bool = True, on_event: Callable[[str, str, str], None] | None = None):
+                overrides: Sequence[str] = (), fresh: bool = False, skip_s: float | None = None,
+                name: str | None = None, figures: bool = True, on_event: Callable[[str, str, str], None] | None = None):
     """Resolve (and run what is missing), compute, draw and write the report folder.
 
     Writes ``report.md``, ``metrics.csv``, ``metrics.json``, ``report.html`` and the figure PNGs
@@ -25,7 +25,8 @@ def make_report(items: Sequence[str], data_root: str | os.PathLike, out_dir: str
     from ..analysis import report as R
     from ..run.files import atomic_write, atomic_write_text
 
-    refs, suite = R.resolve_runs(items, data_root, overrides=overrides, on_event=on_event)
+    refs, suite = R.resolve_runs(items, data_root, overrides=overrides, fresh=fresh,
+                                   on_event=on_event)
     window = suite.window if suite is not None else R.MetricsWindow()
     if skip_s is not None:
         if not skip_s >= 0:
@@ -64,6 +65,8 @@ def register(app: typer.Typer) -> None:
                    "--set", help="override every suite spec: key.path=value (repeatable)")] = None,
                skip: Annotated[Optional[float], typer.Option(
                    "--skip", help="sinusoid metrics window: skip the first SKIP s (default: the suite's, else 20)")] = None,
+               fresh: Annotated[bool, typer.Option(
+                   "--fresh", help="run every suite spec anew instead of reusing stored runs")] = False,
                no_figures: Annotated[bool, typer.Option("--no-figures", help="tables only")] = False) -> None:
         """Compare controllers as in the thesis (Table 4, Fig. 32): run what the suite lacks
         (reusing stored runs of the same spec hash and seed), then write report.md, report.html,
@@ -78,7 +81,7 @@ def register(app: typer.Typer) -> None:
         if target is None:
             first = Path(items[0]) if items else Path("report")
             target = Path("reports") / (first.stem if first.suffix in (".yaml", ".yml") else "report")
-        rep, figs, refs = make_report(items, data, target, overrides=set_ or [], skip_s=skip,
+        rep, figs, refs = make_report(items, data, target, overrides=set_ or [], fresh=fresh, skip_s=skip,
                                       figures=not no_figures, on_event=tell)
         n_ran = sum(r.source == "ran" for r in refs)
         typer.echo(f"report   {target}  ({len(refs)} runs, {n_ran} new; {len(figs)} figures)")
