@@ -69,7 +69,7 @@ def tracking(runs: Sequence[RunData]) -> bytes:
             ax.plot(s["t"][k], s[r.tracks][k], "C0", lw=1.0, label=r.tracks)
         ax.set_ylabel(f"{r.tracks} ({r.tracked_unit})")
         ax.set_title(_title(r), fontsize=9)
-        ax.legend(loc="upper right", fontsize=8)
+        ax.legend(loc="best", fontsize=8)
         ax.grid(alpha=0.3)
     axes[-1].set_xlabel("time (s)")
     fig.tight_layout()

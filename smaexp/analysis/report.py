@@ -654,6 +654,11 @@ def _provenance_table(runs) -> Table:
     note = ("spec hash: sha256 of the resolved spec (first 16 hex digits; full in metrics.json). "
             "source: ran = run for this report, reused = a completed stored run with the same spec "
             "hash and seed, given = named on the command line.")
+    with_file = [r.run_id for r in runs
+                 if isinstance(r.spec.get("controller"), dict) and r.spec["controller"].get("model_file")]
+    if with_file:
+        note += (" Runs with a controller model_file (" + ", ".join(with_file) + "): the spec hash covers "
+                 "the file's path, not its contents; use --fresh after the model file changed.")
     return Table("runs", "Runs behind the numbers", header, rows, note)
 
 
