@@ -48,7 +48,7 @@ from typing import Any, Callable, Iterable, Mapping, Sequence
 
 import numpy as np
 
-from ..errors import DataFileError, ModelFileError, SmaexpError, SpecError, UsageError
+from ..errors import DataFileError, ModelFileError, SpecError, UsageError
 from . import metrics as M
 
 __all__ = [
