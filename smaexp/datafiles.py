@@ -7,6 +7,7 @@ file (and the column or line where it can).
 
 from __future__ import annotations
 
+import csv
 from pathlib import Path
 
 import numpy as np
@@ -47,9 +48,28 @@ def read_table(path: str | Path) -> pd.DataFrame:
     return df
 
 
+def _sniff_separator(p: Path) -> str:
+    """The column separator, guessed from the first lines (comma, semicolon, tab, spaces)."""
+    with open(p, "r", encoding="utf-8", errors="replace") as f:
+        head = [line for line in (f.readline() for _ in range(50)) if line.strip() and not line.startswith("#")]
+    if not head:
+        raise DataFileError("file is empty (no header line)", file=str(p))
+    sample = "".join(head)
+    for sep in ("\t", ";", ","):
+        if sep in head[0]:
+            return sep
+    try:
+        return csv.Sniffer().sniff(sample, delimiters=",;\t ").delimiter
+    except csv.Error:
+        return ","
+
+
 def _read_csv(p: Path) -> pd.DataFrame:
-    sep = "\t" if p.suffix.lower() == ".tsv" else None
-    df = pd.read_csv(p, sep=sep, engine="python", comment="#", skipinitialspace=True)
+    sep = "\t" if p.suffix.lower() == ".tsv" else _sniff_separator(p)
+    if sep == " ":
+        df = pd.read_csv(p, sep=r"\s+", engine="python", comment="#")
+    else:
+        df = pd.read_csv(p, sep=sep, engine="c", comment="#", skipinitialspace=True)
     df.columns = [str(c).strip() for c in df.columns]
     for col in df.columns:
         if df[col].dtype == object or str(df[col].dtype).startswith("str"):

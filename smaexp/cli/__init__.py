@@ -5,6 +5,7 @@ from __future__ import annotations
 import typer
 
 from ..errors import SmaexpError
+from . import data as _data
 from . import runs as _runs
 from . import view as _view
 
@@ -13,8 +14,8 @@ app = typer.Typer(name="smaexp", no_args_is_help=True, add_completion=False,
                   pretty_exceptions_enable=False)
 
 _runs.register(app)
+_data.register(app)
 _view.register(app)
-from . import data as _data; _data.register(app)  # noqa: E402,E702 - import, fit
 from . import report as _report; _report.register(app)  # noqa: E402,E702 - report
 
 

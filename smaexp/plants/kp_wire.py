@@ -29,9 +29,9 @@ from .transformation import TransformationParams
 
 CHANNELS = (
     Channel("displacement", "mm", "measurement", "LVDT reading of the load, up positive"),
-    Channel("temperature", "C", "measurement", "thermocouple reading of the wire temperature"),
+    Channel("temperature", "degC", "measurement", "thermocouple reading of the wire temperature"),
     Channel("displacement_true", "mm", "truth", "noise-free displacement (KP model output)"),
-    Channel("temperature_true", "C", "truth", "wire temperature"),
+    Channel("temperature_true", "degC", "truth", "wire temperature"),
     Channel("current", "A", "truth", "current through the wire, V / R"),
 )
 

@@ -56,9 +56,9 @@ _EPS_T = 1e-9  # s, tolerance when comparing sample times with fault times
 
 CHANNELS = (
     Channel("displacement", "mm", "measurement", "LVDT reading of the load, up positive"),
-    Channel("temperature", "C", "measurement", "thermocouple reading of the wire temperature"),
+    Channel("temperature", "degC", "measurement", "thermocouple reading of the wire temperature"),
     Channel("displacement_true", "mm", "truth", "noise-free displacement of the load"),
-    Channel("temperature_true", "C", "truth", "wire temperature"),
+    Channel("temperature_true", "degC", "truth", "wire temperature"),
     Channel("current", "A", "truth", "current through the wire, V / R"),
     Channel("martensite_fraction", "1", "truth", "martensite volume fraction xi in [0, 1]"),
 )
