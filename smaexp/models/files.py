@@ -27,7 +27,6 @@ import datetime as _dt
 import json
 import math
 import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -36,6 +35,7 @@ import smaexp
 from smaexp.errors import ModelFileError, SmaexpError
 from smaexp.models.glomap import GloMapModel
 from smaexp.models.kp import KPModel
+from smaexp.run.files import atomic_write_text
 
 __all__ = ["save_model", "load_model", "model_to_dict", "model_from_dict", "FORMAT", "VERSION"]
 
@@ -95,20 +95,7 @@ def save_model(model, path, provenance: dict | None = None) -> Path:
     path = Path(path)
     doc = model_to_dict(model, provenance)
     text = json.dumps(doc, indent=1, allow_nan=False) + "\n"
-    folder = path.parent if str(path.parent) else Path(".")
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
+    atomic_write_text(path, text)
     return path
 
 
