@@ -57,7 +57,7 @@ def execute(loaded: LoadedSpec, data_root: str | os.PathLike, *, rerun: list[str
     targets_spec = list(spec.outputs.rerun) + list(rerun or [])
     stream_mod = None
     if targets_spec:
-        from . import stream as stream_mod  # rerun is imported only when asked for
+        from . import stream_worker as stream_mod  # rerun is imported in its child process only
     run_id, run_dir = store.new_run_dir(data_root, spec.name)
     targets = []
     if stream_mod is not None:
@@ -107,7 +107,7 @@ def execute(loaded: LoadedSpec, data_root: str | os.PathLike, *, rerun: list[str
     parquet.open(run_id, built.channels, meta)
     sinks: list[Any] = [parquet]
     if targets:
-        viewer = stream_mod.RerunSink(targets)
+        viewer = stream_mod.ProcessRerunSink(targets)
         viewer.open(run_id, built.channels, meta)
         sinks.append(viewer)
     attach = getattr(built.controller, "attach_viewer", None)

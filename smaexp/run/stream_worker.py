@@ -1,0 +1,466 @@
+"""Rerun streaming off the loop's core: a :class:`~smaexp.protocols.Sink` that runs a
+:class:`smaexp.run.stream.RerunSink` in a child process.
+
+Why: ``import rerun`` costs about 0.5 s and encoding a 1000-row block about 2 ms; on the loop's
+thread that made a fast simulated run with ``--rerun save`` about 35 % slower. Here the parent
+process never imports rerun: :class:`ProcessRerunSink` starts a child at ``open``, before the
+loop, so the child's ``import rerun`` overlaps the loop. The child is a fresh interpreter
+(``exec``, never a fork of a process where numba's threads exist; see :func:`_start_child` for
+why not ``multiprocessing.Process``) talking over a socket pair with
+``multiprocessing.connection`` framing. It builds a ``RerunSink`` with the same arguments and
+replays ``open`` / ``write`` / ``write_model`` / ``close`` on it.
+
+How data gets there. ``write`` pickles the block at once (a snapshot: the caller may reuse its
+arrays) and appends it to a queue bounded in bytes (``max_queue_bytes``); a thread of the parent
+sends the queue over a local socket pair. The loop's cost per 1000-row block is one pickle
+(tens of microseconds), not the encoding.
+
+When the child falls behind (the queue is full):
+
+* with a ``save`` target no sample may be lost, so ``write`` *waits* for room. The wait is
+  bounded: if the child takes nothing off the queue for ``stall_timeout_s`` seconds it is
+  treated as hung, killed, and the failure recorded. In a steady run the child encodes a block
+  several times faster than a simulated loop makes one, so the queue only ever holds what
+  piles up while the child starts (about 1 s of loop at most) and the loop never waits;
+* with live targets only, a block that does not fit is *dropped* and counted; ``close`` records
+  one problem line with the number of blocks and rows the viewer missed.
+
+Failures stay soft and explicit, as for ``RerunSink``: a child that dies, hangs, or cannot start
+and a viewer that goes away become lines in ``problems`` (returned by ``close``, written by the
+session to meta.json ``streaming.problems``); nothing raises into the loop. ``close`` waits for
+the child to take the rest of the queue, flush and exit, at most ``worker_timeout_s`` seconds;
+then it is killed and that is recorded too. The child ignores SIGINT (a Ctrl-C in the terminal
+reaches the whole process group; the parent decides how the run ends) and, if the parent dies,
+sees the end of its input, closes the recording with status ``aborted`` and exits.
+
+:func:`parse_rerun_targets`, :func:`preflight` and :class:`Target` are re-exported from
+:mod:`smaexp.run.targets` so a session needs only this module (which imports no rerun).
+"""
+
+from __future__ import annotations
+
+import importlib.abc
+import os
+import pickle
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+from collections import deque
+from multiprocessing.connection import Connection
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from ..protocols import Channel
+from .targets import (APPLICATION_ID, Target, parse_rerun_targets,  # noqa: F401 - re-exported
+                      preflight)
+
+_PREFIX = "rerun: "
+_STOP = object()  # the pump's end-of-queue marker (never sent)
+_DIED = "died"    # _broken while the exit code is still to be read (by close, not the pump)
+_SOCKET_BUFFER = 4 * 2**20  # bytes asked for each way (Linux caps it at net.core.wmem_max)
+#: What the child runs: ``python -c _BOOT FD`` (FD: its end of the socket pair). Once the sink
+#: is closed (recordings flushed and disconnected) and the parent has its reply, the child leaves
+#: with ``os._exit``: rerun's own exit hooks and the interpreter's teardown cost about 0.15 s
+#: more, which ``close`` would wait for, and have nothing left to do.
+_BOOT = ("import os, sys; from smaexp.run.stream_worker import _child_main; "
+         "_child_main(int(sys.argv[1])); os._exit(0)")
+
+
+class ProcessRerunSink:
+    """A display-only :class:`~smaexp.protocols.Sink` that streams a run to Rerun from a child
+    process (see the module docstring for the queue and failure rules).
+
+    Parameters (stored unchanged): ``targets``, ``loop_period_s``, ``flush_interval_s``,
+    ``probe_interval_s``, ``probe_timeout_s``, ``close_timeout_s`` and ``application_id`` are
+    those of :class:`smaexp.run.stream.RerunSink` and are passed to it in the child; then
+
+    max_queue_bytes
+        Most bytes of pickled blocks waiting for the child (bytes, > 0; default 128 MiB, about
+        1200 blocks of 1000 rows x 12 channels).
+    stall_timeout_s
+        With a ``save`` target, longest time ``write`` waits for room while the child takes
+        nothing off the queue (s, > 0; default 30); the child is then killed and the rest of
+        the run is not recorded (a problem says so).
+    worker_timeout_s
+        Longest wait at ``close`` for the child to take the rest of the queue, flush and exit
+        (s, > 0; default 150, more than the child's two stream flushes of ``close_timeout_s``).
+
+    After ``close``, ``problems`` lists what went wrong (empty if nothing did), each a line
+    starting with ``rerun:``. ``rows_sent`` counts the rows handed to the child.
+    """
+
+    def __init__(self, targets: Sequence[Target], *, loop_period_s: float = 0.01,
+                 flush_interval_s: float = 0.05, probe_interval_s: float = 0.5,
+                 probe_timeout_s: float = 0.25, close_timeout_s: float = 60.0,
+                 application_id: str = APPLICATION_ID, max_queue_bytes: int = 128 * 2**20,
+                 stall_timeout_s: float = 30.0, worker_timeout_s: float = 150.0):
+        self.targets = targets
+        self.loop_period_s = loop_period_s
+        self.flush_interval_s = flush_interval_s
+        self.probe_interval_s = probe_interval_s
+        self.probe_timeout_s = probe_timeout_s
+        self.close_timeout_s = close_timeout_s
+        self.application_id = application_id
+        self.max_queue_bytes = max_queue_bytes
+        self.stall_timeout_s = stall_timeout_s
+        self.worker_timeout_s = worker_timeout_s
+        self.problems: list[str] = []
+        self.rows_sent = 0
+        self._proc: Any = None
+        self._conn: Any = None
+        self._pump_thread: threading.Thread | None = None
+        self._cond = threading.Condition()
+        self._queue: deque = deque()
+        self._queued_bytes = 0
+        self._taken = 0                  # messages the pump has sent (progress for stalls)
+        self._broken: str | None = None  # why the child stopped taking data, once known
+        self._must_keep = False
+        self._dropped_blocks = self._dropped_rows = self._rows = 0
+        self._t_last = 0.0
+
+    # -- the Sink protocol --------------------------------------------------------------------
+
+    def open(self, run_id: str, channels: Sequence[Channel], meta: Mapping[str, object]) -> None:
+        """Start the child process (it imports rerun while the loop runs) and queue ``open``.
+        Never raises: a child that cannot start is a problem and the sink does nothing more."""
+        self.problems, self.rows_sent, self._rows, self._t_last = [], 0, 0, 0.0
+        self._dropped_blocks = self._dropped_rows = 0
+        self._broken = None
+        self._must_keep = any(t.kind == "save" for t in self.targets)
+        options = dict(loop_period_s=self.loop_period_s, flush_interval_s=self.flush_interval_s,
+                       probe_interval_s=self.probe_interval_s, probe_timeout_s=self.probe_timeout_s,
+                       close_timeout_s=self.close_timeout_s, application_id=self.application_id)
+        try:
+            proc, conn = _start_child()
+        except Exception as exc:  # noqa: BLE001 - soft: the run goes on without a viewer
+            self._problem(f"cannot start the streaming process ({type(exc).__name__}: {exc}); "
+                          "nothing was streamed, the run goes on")
+            return
+        self._proc, self._conn = proc, conn
+        self._pump_thread = threading.Thread(target=self._pump, name="smaexp-rerun-pump", daemon=True)
+        self._pump_thread.start()
+        self._put(("init", list(self.targets), options), rows=0, t_end=0.0, droppable=False)
+        self._put(("open", run_id, list(channels), dict(meta)), rows=0, t_end=0.0, droppable=False)
+
+    def write(self, block: Mapping[str, np.ndarray]) -> None:
+        """Queue a block for the child; never raises. Waits (bounded) or drops when the queue is
+        full, see the module docstring."""
+        t = block.get("t")
+        n = int(np.shape(t)[0]) if t is not None and np.ndim(t) == 1 else 0
+        t_end = float(t[-1]) if n else self._t_last
+        self._put(("write", dict(block)), rows=n, t_end=t_end, droppable=not self._must_keep)
+
+    def write_model(self, t: float, weights: np.ndarray, prediction: float | None = None) -> None:
+        """Queue a model's weights at run time ``t`` (s); shown as
+        :meth:`smaexp.run.stream.RerunSink.write_model` shows them. Never raises."""
+        self._put(("model", t, np.asarray(weights), prediction), rows=0, t_end=self._t_last,
+                  droppable=not self._must_keep)
+
+    def close(self, status: str) -> list[str]:
+        """Queue ``close``, wait (at most ``worker_timeout_s``) for the child to flush and exit,
+        kill it if it does not; returns ``problems``. Never raises."""
+        proc = self._proc
+        if proc is None:
+            return list(self.problems)
+        deadline = time.monotonic() + self.worker_timeout_s
+        self._put(("close", status), rows=0, t_end=self._t_last, droppable=False)
+        with self._cond:
+            self._queue.append((_STOP, 0, 0, 0.0))
+            self._cond.notify_all()
+        reply = None
+        if self._pump_thread is not None:
+            self._pump_thread.join(max(0.0, deadline - time.monotonic()))
+        if self._broken is None:
+            try:
+                if self._conn.poll(max(0.0, deadline - time.monotonic())):
+                    reply = self._conn.recv()
+            except (EOFError, OSError):
+                reply = None
+        child_problems: list[str] = []
+        if isinstance(reply, tuple) and len(reply) == 2 and reply[0] == "done":
+            child_problems = [str(p) for p in reply[1]]
+            try:
+                proc.wait(min(5.0, max(0.1, deadline - time.monotonic())))
+            except subprocess.TimeoutExpired:
+                self._stop_child()
+        elif self._broken is None:
+            if proc.poll() is None:
+                self._broken = (f"the streaming process (pid {proc.pid}) did not finish within "
+                                f"{self.worker_timeout_s:g} s of the run's end and was killed; "
+                                "the recording may miss its end")
+                self._stop_child()
+            else:
+                self._broken = self._died_message()
+        else:
+            self._stop_child()
+        if self._broken == _DIED:
+            self._broken = self._died_message()
+        if self._pump_thread is not None:
+            self._pump_thread.join(1.0)
+        try:
+            self._conn.close()
+        except OSError:
+            pass
+        self._proc = self._conn = self._pump_thread = None
+        if self._broken is not None:
+            self._problem(self._broken)
+        self.problems.extend(child_problems)
+        if self._dropped_blocks:
+            self._problem(f"the streaming process fell behind: {self._dropped_blocks} blocks "
+                          f"({self._dropped_rows} of {self._rows} rows) were not sent to the live "
+                          "viewer, which shows gaps there; the run went on")
+        return list(self.problems)
+
+    # -- internals ----------------------------------------------------------------------------
+
+    def _put(self, msg: tuple, *, rows: int, t_end: float, droppable: bool) -> None:
+        if self._proc is None or self._broken is not None:
+            return
+        self._rows += rows
+        self._t_last = t_end
+        try:
+            payload = pickle.dumps(msg, protocol=pickle.HIGHEST_PROTOCOL)
+        except Exception as exc:  # noqa: BLE001 - an unpicklable meta value, say
+            self._problem(f"cannot pass {msg[0]!r} to the streaming process "
+                          f"({type(exc).__name__}: {exc}); it was skipped")
+            return
+        size = len(payload)
+        stalled = False
+        with self._cond:
+            if self._queue and self._queued_bytes + size > self.max_queue_bytes:
+                if droppable:
+                    if msg[0] == "write":
+                        self._dropped_blocks += 1
+                    self._dropped_rows += rows
+                    return
+                taken, since = self._taken, time.monotonic()
+                while (self._queue and self._queued_bytes + size > self.max_queue_bytes
+                       and self._broken is None):
+                    if self._taken != taken:
+                        taken, since = self._taken, time.monotonic()
+                    left = since + self.stall_timeout_s - time.monotonic()
+                    if left <= 0:
+                        stalled = True
+                        break
+                    self._cond.wait(min(left, 0.1))
+            if not stalled and self._broken is None:
+                self._queue.append((payload, size, rows, t_end))
+                self._queued_bytes += size
+                self._cond.notify_all()
+        if stalled:
+            self._set_broken(f"the streaming process took nothing for {self.stall_timeout_s:g} s "
+                             f"and was killed at run time {t_end:.3f} s; the recording holds at "
+                             f"most the first {self.rows_sent} rows, the run went on")
+            self._stop_child()
+
+    def _pump(self) -> None:
+        """Thread: send queued payloads to the child, in order, until the stop marker."""
+        while True:
+            with self._cond:
+                while not self._queue:
+                    self._cond.wait()
+                payload, size, rows, t_end = self._queue[0]
+            if payload is _STOP:
+                return
+            try:
+                self._conn.send_bytes(payload)
+            except (OSError, ValueError):
+                self._set_broken(_DIED)
+                return
+            with self._cond:
+                self._queue.popleft()
+                self._queued_bytes -= size
+                self._taken += 1
+                self.rows_sent += rows
+                self._cond.notify_all()
+
+    def _died_message(self) -> str:
+        proc = self._proc
+        code = None
+        if proc is not None:
+            try:
+                code = proc.wait(1.0)
+            except subprocess.TimeoutExpired:
+                code = None
+        how = (f"killed by {signal.Signals(-code).name}" if isinstance(code, int) and code < 0
+               and -code in signal.valid_signals() else f"exit code {code}")
+        pid = proc.pid if proc is not None else "?"
+        return (f"the streaming process (pid {pid}) ended unexpectedly ({how}) after "
+                f"{self.rows_sent} rows had been sent to it; the recording stops about there, "
+                "the run went on")
+
+    def _set_broken(self, message: str) -> None:
+        with self._cond:
+            if self._broken is None:
+                self._broken = message
+            self._queue = deque(item for item in self._queue if item[0] is _STOP)
+            self._queued_bytes = 0
+            self._cond.notify_all()
+
+    def _stop_child(self) -> None:
+        proc = self._proc
+        if proc is None or proc.poll() is not None:
+            return
+        proc.kill()
+        try:
+            proc.wait(5.0)
+        except subprocess.TimeoutExpired:
+            pass
+
+    def _problem(self, message: str) -> None:
+        self.problems.append(_PREFIX + message)
+
+
+# ---------------------------------------------------------------------------------- the child
+
+def _start_child() -> tuple[subprocess.Popen, Connection]:
+    """A fresh interpreter (``sys.executable``, the parent's ``sys.path`` on ``PYTHONPATH``)
+    running :func:`_child_main` on one end of a socket pair; returns it and the other end.
+
+    A fresh ``exec``, never a fork of this process (numba's threads exist here). Not
+    ``multiprocessing.Process``: its ``spawn`` re-runs the parent's ``__main__`` script in the
+    child (the ``smaexp`` console script imports the whole CLI, about 0.3 s; a user's script
+    without a ``__main__`` guard would run again) and refuses to start from a script's top level.
+    """
+    if not sys.executable:
+        raise RuntimeError("sys.executable is empty, no Python to start")
+    ours, theirs = socket.socketpair()
+    try:
+        for sock in (ours, theirs) if _SOCKET_BUFFER else ():  # room for ~40 blocks in flight: fewer wake-ups of the pump
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, _SOCKET_BUFFER)
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, _SOCKET_BUFFER)
+        fd = theirs.fileno()
+        path = [p for p in sys.path if p]
+        env = dict(os.environ, PYTHONPATH=os.pathsep.join(path))
+        proc = subprocess.Popen([sys.executable, "-c", _BOOT, str(fd)], pass_fds=(fd,),
+                                stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, env=env)
+    except BaseException:
+        ours.close()
+        raise
+    finally:
+        theirs.close()
+    return proc, Connection(ours.detach())
+
+
+class _NoPandas(importlib.abc.MetaPathFinder):
+    """Makes ``import pandas`` fail in the child. pyarrow probes for pandas on its first
+    ``pa.array`` of Python objects (the blueprint's strings) and would import it, about 0.25 s
+    of the child's start; the child only ever sees numpy blocks, so pyarrow can do without."""
+
+    def find_spec(self, name, path=None, target=None):
+        if name == "pandas" or name.startswith("pandas."):
+            raise ImportError("pandas is not used in the streaming process")
+        return None
+
+
+def _child_main(fd: int) -> None:
+    """Child process: read ``("init", targets, options)``, import rerun, build a ``RerunSink``,
+    replay the parent's calls on it, then reply ``("done", problems)`` to ``close``. If the parent
+    goes away (end of input), close the recording as ``aborted`` and exit.
+
+    Blocks that wait in the socket when the child gets to them (a backlog, e.g. what piled up
+    while rerun was imported) are merged, up to ``_MERGE_ROWS`` rows, into one ``write``: the
+    sink's cost is mostly per call (about 2.4 ms for 1000 rows, 5 ms for 10000), so the child
+    catches up about 5x faster. The recording holds the same samples either way."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if "pandas" not in sys.modules:
+        sys.meta_path.insert(0, _NoPandas())
+    conn = Connection(fd)
+    replay = _Replay()
+    status, replied = "aborted", False
+    try:
+        while True:
+            if replay.pending and (replay.pending_rows >= _MERGE_ROWS or not conn.poll(0)):
+                replay.flush()
+            try:
+                msg = pickle.loads(conn.recv_bytes())
+            except (EOFError, OSError):
+                break
+            if msg[0] == "close":
+                status, replied = msg[1], True
+                break
+            replay.handle(msg)
+        replay.flush()
+    except Exception as exc:  # noqa: BLE001 - reported to the parent at close
+        replay.problems.append(f"{_PREFIX}the streaming process failed ({type(exc).__name__}: "
+                               f"{exc}); streaming stopped, the run goes on")
+    problems = replay.close(status)
+    if replied:
+        try:
+            conn.send(("done", problems))
+        except OSError:
+            pass
+    conn.close()
+
+
+_MERGE_ROWS = 20_000  # most rows merged into one write of the child (20 s at 1 kHz)
+
+
+class _Replay:
+    """The child's side: a ``RerunSink`` and the blocks waiting to be merged into one write."""
+
+    def __init__(self) -> None:
+        self.sink: Any = None
+        self.problems: list[str] = []
+        self.pending: list[dict[str, np.ndarray]] = []
+        self.pending_rows = 0
+
+    def handle(self, msg: tuple) -> None:
+        op = msg[0]
+        if op == "write" and self.sink is not None:
+            block = msg[1]
+            n = _regular_rows(block)
+            if n is not None and (not self.pending or block.keys() == self.pending[0].keys()):
+                self.pending.append(block)
+                self.pending_rows += n
+                return
+            self.flush()
+            if n is not None:
+                self.pending, self.pending_rows = [block], n
+                return
+            self.sink.write(block)  # irregular: alone, so the sink names what is wrong with it
+            return
+        self.flush()
+        if op == "init":
+            try:
+                from .stream import RerunSink
+                self.sink = RerunSink(msg[1], **msg[2])
+            except Exception as exc:  # noqa: BLE001 - reported to the parent at close
+                self.problems.append(f"{_PREFIX}cannot start the Rerun sink "
+                                     f"({type(exc).__name__}: {exc}); nothing was streamed, "
+                                     "the run goes on")
+        elif self.sink is None:
+            return
+        elif op == "model":
+            self.sink.write_model(*msg[1:])
+        elif op == "open":
+            self.sink.open(*msg[1:])
+
+    def flush(self) -> None:
+        if not self.pending:
+            return
+        blocks, self.pending, self.pending_rows = self.pending, [], 0
+        if len(blocks) == 1:
+            self.sink.write(blocks[0])
+        else:
+            self.sink.write({k: np.concatenate([b[k] for b in blocks]) for k in blocks[0]})
+
+    def close(self, status: str) -> list[str]:
+        if self.sink is None:
+            return self.problems
+        self.sink.close(status)
+        return [*self.sink.problems, *self.problems]
+
+
+def _regular_rows(block: Mapping[str, Any]) -> int | None:
+    """Rows of a block whose columns are all 1-D numpy arrays of one length, else None."""
+    n = None
+    for a in block.values():
+        if not isinstance(a, np.ndarray) or a.ndim != 1 or (n is not None and a.shape[0] != n):
+            return None
+        n = a.shape[0]
+    return n
