@@ -124,20 +124,24 @@ def temperature(runs: Sequence[RunData]) -> bytes:
     return _png(fig)
 
 
-def hysteresis_loop(runs: Sequence[RunData]) -> bytes:
-    """Displacement against temperature, all runs on one axis (Figs 27, 30)."""
-    fig, ax = plt.subplots(figsize=(6.5, 4.8))
-    for n, r in enumerate(runs):
-        s = r.signals
-        if "temperature" in s and "displacement" in s:
+def hysteresis_loop(groups: dict[str, Sequence[RunData]]) -> bytes:
+    """Displacement against measured temperature (Figs 27, 30): one panel per group (e.g. per
+    test: sinusoid, step, identification), the group's runs overlaid."""
+    groups = {k: v for k, v in groups.items() if v}
+    fig, axes = plt.subplots(1, len(groups), figsize=(4.6 * len(groups) + 0.6, 4.4), squeeze=False,
+                             sharey=True)
+    for ax, (name, runs) in zip(axes[0], groups.items()):
+        for n, r in enumerate(runs):
+            s = r.signals
             k = _thin(len(s["t"]))
             ax.plot(s["temperature"][k], s["displacement"][k], lw=0.8, color=f"C{n % 10}",
-                    label=f"{r.label} ({r.test}, {r.run_id[-6:]})")
-    ax.set_xlabel(f"temperature ({runs[0].units.get('temperature', 'C')})")
-    ax.set_ylabel(f"displacement ({runs[0].units.get('displacement', 'mm')})")
-    ax.set_title("(temperature, displacement) hysteresis", fontsize=10)
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=7)
+                    label=f"{r.label} ({r.run_id[-6:]})")
+        ax.set_xlabel(f"temperature ({runs[0].units.get('temperature', 'C')})")
+        ax.set_title(name, fontsize=10)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, loc="upper left")
+    first = next(iter(groups.values()))[0]
+    axes[0, 0].set_ylabel(f"displacement ({first.units.get('displacement', 'mm')})")
     fig.tight_layout()
     return _png(fig)
 
@@ -215,8 +219,11 @@ def report_figures(runs: Sequence[RunData], skip_for) -> list[Figure]:
                            "(dashed, where recorded) and the drive voltage.", temperature(sel)))
     with_loop = [r for r in runs if "temperature" in r.signals and "displacement" in r.signals]
     if with_loop:
+        groups = {test: [r for r in with_loop if r.test == test]
+                  for test in ("sinusoid", "step", "identification", "other")}
         figs.append(Figure("hysteresis.png", "Hysteresis loop (Figs 27, 30)",
-                           "Displacement against measured temperature, every run.", hysteresis_loop(with_loop)))
+                           "Displacement against measured temperature, one panel per kind of run.",
+                           hysteresis_loop(groups)))
     ident = [r for r in runs if "model_error" in r.signals]
     if ident:
         figs.append(Figure("identification_error.png", "Identification error (Fig. 28)",
@@ -231,6 +238,8 @@ def report_figures(runs: Sequence[RunData], skip_for) -> list[Figure]:
                                f"{rng[0]:g} to {rng[1]:g}.", kp_weights(theta, rng, f"KP weights — {r.run_id}")))
         if is_glomap_run(r):
             for group, t, coef, names in glomap_trajectory(r):
+                if coef.size == 0 or np.all(coef == coef[:1]):
+                    continue  # a fixed model: nothing moves (its weights are in its model file)
                 what = "rate model (eq. 42)" if group.startswith("rate") else "model (eq. 37)"
                 stem = group.rstrip("_") or "c"
                 figs.append(Figure(f"glomap_{stem}_{r.run_id[-6:]}.png",
