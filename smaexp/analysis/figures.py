@@ -165,17 +165,32 @@ def identification_error(runs: Sequence[RunData]) -> bytes:
 def kp_weights(theta: np.ndarray, input_range: tuple[float, float], title: str = "KP weights") -> bytes:
     """The KP weights ``theta[i, j]`` (i <= j: down switch s_i, up switch s_j, DESIGN.md 5) as a
     heat map on the Preisach triangle (Fig. 31): cell (s_j, s_i) coloured by the weight, the
-    cells below the diagonal (i > j, no operator) left blank."""
+    cells below the diagonal (i > j, no operator) left blank. One weight far above the rest
+    (like Table 3's 37.4) is drawn off the colour scale so that the others stay readable; with
+    K <= 12 every cell is labelled with its value."""
     theta = np.asarray(theta, dtype=float)
     K = theta.shape[0]
     s = np.linspace(input_range[0], input_range[1], K)
     h = (s[1] - s[0]) if K > 1 else 1.0
     edges = np.concatenate([s - h / 2, [s[-1] + h / 2]])
     # rows: down switch s_i (y axis), columns: up switch s_j (x axis)
-    masked = np.ma.masked_where(np.tril(np.ones((K, K), dtype=bool), -1), theta)
-    fig, ax = plt.subplots(figsize=(6.0, 5.0))
-    mesh = ax.pcolormesh(edges, edges, masked, cmap="viridis", shading="flat")
-    fig.colorbar(mesh, ax=ax, label="weight θ_ij")
+    below = np.tril(np.ones((K, K), dtype=bool), -1)
+    masked = np.ma.masked_where(below, theta)
+    vals = np.sort(theta[~below])
+    vmax, extend = (vals[-1] if vals.size else 1.0), "neither"
+    if vals.size > 2 and vals[-2] > 0 and vals[-1] > 3 * vals[-2]:
+        vmax, extend = vals[-2], "max"  # one dominant weight (Table 3's theta_11): keep the rest visible
+    vmin = min(0.0, float(vals[0])) if vals.size else 0.0
+    fig, ax = plt.subplots(figsize=(6.4, 5.2))
+    mesh = ax.pcolormesh(edges, edges, masked, cmap="viridis", shading="flat", vmin=vmin,
+                         vmax=vmax if vmax > vmin else vmin + 1.0)
+    fig.colorbar(mesh, ax=ax, label="weight θ_ij", extend=extend)
+    if K <= 12:  # the values, as in Table 3
+        for i in range(K):
+            for j in range(i, K):
+                v = theta[i, j]
+                ax.text(s[j], s[i], f"{v:.3g}", ha="center", va="center", fontsize=6,
+                        color="k" if (v - vmin) > 0.6 * (vmax - vmin) else "w")
     ax.plot([edges[0], edges[-1]], [edges[0], edges[-1]], color="0.3", lw=0.8)
     ax.set_xlabel("up switch s_j (input units)")
     ax.set_ylabel("down switch s_i (input units)")
