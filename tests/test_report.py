@@ -359,6 +359,20 @@ def test_suite_errors_are_one_line_spec_errors(tmp_path):
 
 
 @pytest.mark.skipif(not (THESIS / "suite.yaml").exists(), reason="the thesis suite file has not landed")
-def test_thesis_suite_file_loads():
+def test_thesis_suite_report_recomputes(tmp_path):
+    """The real suite, shortened: all three of Table 4's columns filled, each number recomputed."""
     suite = R.load_suite(THESIS / "suite.yaml")
     assert suite.entries and all(e.spec.is_file() for e in suite.entries)
+    out = tmp_path / "out"
+    assert main(["report", str(THESIS / "suite.yaml"), "--data", str(tmp_path / "data"), "--out", str(out),
+                 "--set", "duration=24", "--set", "dt=0.002", "--skip", "4"]) == 0
+    doc = json.loads((out / "metrics.json").read_text())
+    tab = _md_tables((out / "report.md").read_text())["Sinusoid response: tracking error (thesis Table 4)"]
+    for run in [r for r in doc["runs"] if r["test"] == "sinusoid"]:
+        s = _run_signals(Path(run["path"]))
+        m = s["t"] >= s["t"][0] + 4
+        e = s["reference"][m] - s["displacement"][m]
+        col = run["controller"]
+        assert _cell(tab, "RMS tracking error (cm), ours", col) == f"{np.sqrt(np.mean(e * e)) / 10:.4g}"
+        assert _cell(tab, "Maximum tracking error (cm), ours", col) == f"{np.max(np.abs(e)) / 10:.4g}"
+    assert {r["controller"] for r in doc["runs"] if r["test"] == "sinusoid"} >= {"PI", "KP model", "O.P. network"}
