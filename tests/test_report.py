@@ -177,7 +177,7 @@ def test_html_is_self_contained(small):
         assert src.startswith("data:image/png;base64,")
         assert base64.b64decode(src.split(",", 1)[1]).startswith(PNG_MAGIC)
     for v in ("0.027", "0.0248", "0.0287", "0.1111", "0.1083", "0.1176"):
-        assert f"<td>{v}</td>" in html
+        assert f"<td>{v}</td>" in html  # numbers: plain cells
 
 
 CHROMIUM = shutil.which("chromium") or ("/usr/bin/chromium" if Path("/usr/bin/chromium").exists() else None)

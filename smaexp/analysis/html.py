@@ -20,7 +20,7 @@ body { font-family: sans-serif; max-width: 1100px; margin: 1.5em auto; padding: 
 h1 { font-size: 1.5em; } h2 { font-size: 1.2em; margin-top: 1.6em; border-bottom: 1px solid #ccc; }
 table { border-collapse: collapse; margin: 0.6em 0; font-size: 0.9em; }
 th, td { border: 1px solid #bbb; padding: 0.25em 0.6em; text-align: right; }
-th { background: #eee; } td:first-child, th:first-child { text-align: left; }
+th { background: #eee; } td:first-child, th:first-child, td.t { text-align: left; }
 tr.thesis td { color: #555; font-style: italic; background: #fafafa; }
 p.note { font-size: 0.85em; color: #444; }
 figure { margin: 1em 0; } figure img { max-width: 100%; border: 1px solid #ddd; }
@@ -29,13 +29,22 @@ code { background: #f3f3f3; padding: 0 0.2em; }
 """
 
 
+def _td(cell: str) -> str:
+    """A cell; numbers right-aligned (the default), text left-aligned."""
+    try:
+        float(cell)
+        return f"<td>{escape(cell)}</td>"
+    except ValueError:
+        return f'<td class="t">{escape(cell)}</td>' if cell not in ("—", "not run") else f"<td>{escape(cell)}</td>"
+
+
 def table_html(t: Table) -> str:
     """One table; rows whose first cell mentions ``thesis`` are styled as the thesis's values."""
     head = "".join(f"<th>{escape(h)}</th>" for h in t.header)
     body = []
     for row in t.rows:
         cls = ' class="thesis"' if row and row[0].endswith(", thesis") else ""
-        body.append(f"<tr{cls}>" + "".join(f"<td>{escape(c)}</td>" for c in row) + "</tr>")
+        body.append(f"<tr{cls}>" + "".join(_td(c) for c in row) + "</tr>")
     note = f'<p class="note">{escape(t.note)}</p>' if t.note else ""
     return (f'<h2 id="{escape(t.key)}">{escape(t.title)}</h2>\n<table><thead><tr>{head}</tr></thead>'
             f"<tbody>{''.join(body)}</tbody></table>\n{note}")
