@@ -24,7 +24,8 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 SPEC = REPO / "experiments" / "thesis" / "sine_pi.yaml"
-SMAEXP = [sys.executable, "-m", "smaexp"]
+_SCRIPT = Path(sys.executable).with_name("smaexp")  # the console script, as a user runs it
+SMAEXP = [str(_SCRIPT)] if _SCRIPT.exists() else [sys.executable, "-m", "smaexp"]
 
 
 def one_run(data: Path, duration: float, save: bool) -> tuple[float, float, Path]:

@@ -6,32 +6,39 @@ thread that made a fast simulated run with ``--rerun save`` about 35 % slower. H
 process never imports rerun: :class:`ProcessRerunSink` starts a child at ``open``, before the
 loop, so the child's ``import rerun`` overlaps the loop. The child is a fresh interpreter
 (``exec``, never a fork of a process where numba's threads exist; see :func:`_start_child` for
-why not ``multiprocessing.Process``) talking over a socket pair with
-``multiprocessing.connection`` framing. It builds a ``RerunSink`` with the same arguments and
-replays ``open`` / ``write`` / ``write_model`` / ``close`` on it.
+why not ``multiprocessing.Process``) on the other end of a local socket pair. It builds a
+``RerunSink`` with the same arguments and replays ``open`` / ``write`` / ``write_model`` /
+``close`` on it.
 
 How data gets there. ``write`` pickles the block at once (a snapshot: the caller may reuse its
-arrays) and appends it to a queue bounded in bytes (``max_queue_bytes``); a thread of the parent
-sends the queue over a local socket pair. The loop's cost per 1000-row block is one pickle
-(tens of microseconds), not the encoding.
+arrays), appends it to an outgoing queue bounded in bytes (``max_queue_bytes``) and pushes as
+much of the queue as the socket takes without blocking (about 4 MB may be in flight). There is
+no sending thread: a second Python thread in the loop's process would take the GIL from the
+loop at every block, and on a busy machine each hand-over can cost milliseconds. The loop's
+cost per 1000-row block is one pickle and one ``send`` (tens of microseconds), not the encoding.
 
 When the child falls behind (the queue is full):
 
 * with a ``save`` target no sample may be lost, so ``write`` *waits* for room. The wait is
-  bounded: if the child takes nothing off the queue for ``stall_timeout_s`` seconds it is
-  treated as hung, killed, and the failure recorded. In a steady run the child encodes a block
-  several times faster than a simulated loop makes one, so the queue only ever holds what
-  piles up while the child starts (about 1 s of loop at most) and the loop never waits;
+  bounded: if the child takes nothing for ``stall_timeout_s`` seconds it is treated as hung,
+  killed, and the failure recorded (later writes return at once). In a steady run the child
+  encodes a block several times faster than a simulated loop makes one (and merges what waits,
+  see :func:`_child_main`), so the queue only holds what piles up while the child starts
+  (under a second of loop) and the loop does not wait;
 * with live targets only, a block that does not fit is *dropped* and counted; ``close`` records
   one problem line with the number of blocks and rows the viewer missed.
 
 Failures stay soft and explicit, as for ``RerunSink``: a child that dies, hangs, or cannot start
 and a viewer that goes away become lines in ``problems`` (returned by ``close``, written by the
-session to meta.json ``streaming.problems``); nothing raises into the loop. ``close`` waits for
-the child to take the rest of the queue, flush and exit, at most ``worker_timeout_s`` seconds;
-then it is killed and that is recorded too. The child ignores SIGINT (a Ctrl-C in the terminal
-reaches the whole process group; the parent decides how the run ends) and, if the parent dies,
-sees the end of its input, closes the recording with status ``aborted`` and exits.
+session to meta.json ``streaming.problems``); nothing raises into the loop. ``close`` sends the
+rest of the queue and waits for the child to flush and exit, at most ``worker_timeout_s``
+seconds; then it is killed and that is recorded too. The child runs at a lower priority (nice +10:
+where no core is idle, the loop comes first and the child catches up after it), ignores SIGINT
+(a Ctrl-C in the terminal reaches the whole process group; the parent decides how the run
+ends) and, if the parent dies, sees the end of its input, closes the recording with status
+``aborted`` and exits.
+
+Wire format: each message is a pickle (highest protocol) behind an 8-byte big-endian length.
 
 :func:`parse_rerun_targets`, :func:`preflight` and :class:`Target` are re-exported from
 :mod:`smaexp.run.targets` so a session needs only this module (which imports no rerun).
@@ -42,14 +49,14 @@ from __future__ import annotations
 import importlib.abc
 import os
 import pickle
+import select
 import signal
 import socket
+import struct
 import subprocess
 import sys
-import threading
 import time
 from collections import deque
-from multiprocessing.connection import Connection
 from typing import Any, Mapping, Sequence
 
 import numpy as np
@@ -59,8 +66,11 @@ from .targets import (APPLICATION_ID, Target, parse_rerun_targets,  # noqa: F401
                       preflight)
 
 _PREFIX = "rerun: "
-_STOP = object()  # the pump's end-of-queue marker (never sent)
-_DIED = "died"    # _broken while the exit code is still to be read (by close, not the pump)
+_DIED = "died"  # _broken while the exit code is still to be read
+_HEADER = struct.Struct("!Q")
+#: The child's niceness increment: the loop (and its deadlines, on a paced or live run) comes
+#: first; the child uses what CPU is left and catches up after the loop if it must.
+_CHILD_NICE = 10
 _SOCKET_BUFFER = 4 * 2**20  # bytes asked for each way (Linux caps it at net.core.wmem_max)
 #: What the child runs: ``python -c _BOOT FD`` (FD: its end of the socket pair). Once the sink
 #: is closed (recordings flushed and disconnected) and the parent has its reply, the child leaves
@@ -79,18 +89,18 @@ class ProcessRerunSink:
     those of :class:`smaexp.run.stream.RerunSink` and are passed to it in the child; then
 
     max_queue_bytes
-        Most bytes of pickled blocks waiting for the child (bytes, > 0; default 128 MiB, about
-        1200 blocks of 1000 rows x 12 channels).
+        Most bytes of pickled blocks waiting in this process for the child, beyond the ~4 MB the
+        socket holds (bytes, > 0; default 128 MiB, about 1200 blocks of 1000 rows x 12 channels).
     stall_timeout_s
         With a ``save`` target, longest time ``write`` waits for room while the child takes
-        nothing off the queue (s, > 0; default 30); the child is then killed and the rest of
-        the run is not recorded (a problem says so).
+        nothing (s, > 0; default 30); the child is then killed and the rest of the run is not
+        recorded (a problem says so).
     worker_timeout_s
         Longest wait at ``close`` for the child to take the rest of the queue, flush and exit
         (s, > 0; default 150, more than the child's two stream flushes of ``close_timeout_s``).
 
     After ``close``, ``problems`` lists what went wrong (empty if nothing did), each a line
-    starting with ``rerun:``. ``rows_sent`` counts the rows handed to the child.
+    starting with ``rerun:``. ``rows_sent`` counts the rows handed to the child's socket.
     """
 
     def __init__(self, targets: Sequence[Target], *, loop_period_s: float = 0.01,
@@ -110,13 +120,11 @@ class ProcessRerunSink:
         self.worker_timeout_s = worker_timeout_s
         self.problems: list[str] = []
         self.rows_sent = 0
-        self._proc: Any = None
-        self._conn: Any = None
-        self._pump_thread: threading.Thread | None = None
-        self._cond = threading.Condition()
-        self._queue: deque = deque()
-        self._queued_bytes = 0
-        self._taken = 0                  # messages the pump has sent (progress for stalls)
+        self._proc: subprocess.Popen | None = None
+        self._sock: socket.socket | None = None
+        self._out: deque = deque()  # [memoryview still to send, rows it carries]
+        self._out_bytes = 0
+        self._sent_bytes = 0
         self._broken: str | None = None  # why the child stopped taking data, once known
         self._must_keep = False
         self._dropped_blocks = self._dropped_rows = self._rows = 0
@@ -128,57 +136,53 @@ class ProcessRerunSink:
         """Start the child process (it imports rerun while the loop runs) and queue ``open``.
         Never raises: a child that cannot start is a problem and the sink does nothing more."""
         self.problems, self.rows_sent, self._rows, self._t_last = [], 0, 0, 0.0
-        self._dropped_blocks = self._dropped_rows = 0
+        self._dropped_blocks = self._dropped_rows = self._sent_bytes = self._out_bytes = 0
+        self._out.clear()
         self._broken = None
         self._must_keep = any(t.kind == "save" for t in self.targets)
         options = dict(loop_period_s=self.loop_period_s, flush_interval_s=self.flush_interval_s,
                        probe_interval_s=self.probe_interval_s, probe_timeout_s=self.probe_timeout_s,
                        close_timeout_s=self.close_timeout_s, application_id=self.application_id)
         try:
-            proc, conn = _start_child()
+            self._proc, self._sock = _start_child()
         except Exception as exc:  # noqa: BLE001 - soft: the run goes on without a viewer
             self._problem(f"cannot start the streaming process ({type(exc).__name__}: {exc}); "
                           "nothing was streamed, the run goes on")
             return
-        self._proc, self._conn = proc, conn
-        self._pump_thread = threading.Thread(target=self._pump, name="smaexp-rerun-pump", daemon=True)
-        self._pump_thread.start()
-        self._put(("init", list(self.targets), options), rows=0, t_end=0.0, droppable=False)
-        self._put(("open", run_id, list(channels), dict(meta)), rows=0, t_end=0.0, droppable=False)
+        self._put(("init", list(self.targets), options), rows=0, droppable=False)
+        self._put(("open", run_id, list(channels), dict(meta)), rows=0, droppable=False)
 
     def write(self, block: Mapping[str, np.ndarray]) -> None:
         """Queue a block for the child; never raises. Waits (bounded) or drops when the queue is
         full, see the module docstring."""
         t = block.get("t")
         n = int(np.shape(t)[0]) if t is not None and np.ndim(t) == 1 else 0
-        t_end = float(t[-1]) if n else self._t_last
-        self._put(("write", dict(block)), rows=n, t_end=t_end, droppable=not self._must_keep)
+        if n:
+            self._t_last = float(t[-1])
+        self._put(("write", dict(block)), rows=n, droppable=not self._must_keep)
 
     def write_model(self, t: float, weights: np.ndarray, prediction: float | None = None) -> None:
         """Queue a model's weights at run time ``t`` (s); shown as
         :meth:`smaexp.run.stream.RerunSink.write_model` shows them. Never raises."""
-        self._put(("model", t, np.asarray(weights), prediction), rows=0, t_end=self._t_last,
+        self._put(("model", t, np.asarray(weights), prediction), rows=0,
                   droppable=not self._must_keep)
 
     def close(self, status: str) -> list[str]:
-        """Queue ``close``, wait (at most ``worker_timeout_s``) for the child to flush and exit,
-        kill it if it does not; returns ``problems``. Never raises."""
-        proc = self._proc
-        if proc is None:
+        """Send the rest of the queue and ``close``, wait (at most ``worker_timeout_s``) for the
+        child to flush and exit, kill it if it does not; returns ``problems``. Never raises."""
+        proc, sock = self._proc, self._sock
+        if proc is None or sock is None:
             return list(self.problems)
         deadline = time.monotonic() + self.worker_timeout_s
-        self._put(("close", status), rows=0, t_end=self._t_last, droppable=False)
-        with self._cond:
-            self._queue.append((_STOP, 0, 0, 0.0))
-            self._cond.notify_all()
+        self._put(("close", status), rows=0, droppable=False)
+        while self._out and self._broken is None and time.monotonic() < deadline:
+            self._wait_writable(deadline - time.monotonic())
+            self._push()
         reply = None
-        if self._pump_thread is not None:
-            self._pump_thread.join(max(0.0, deadline - time.monotonic()))
-        if self._broken is None:
+        if self._broken is None and not self._out:
             try:
-                if self._conn.poll(max(0.0, deadline - time.monotonic())):
-                    reply = self._conn.recv()
-            except (EOFError, OSError):
+                reply = _read_message(sock, deadline)
+            except (EOFError, OSError, pickle.UnpicklingError):
                 reply = None
         child_problems: list[str] = []
         if isinstance(reply, tuple) and len(reply) == 2 and reply[0] == "done":
@@ -199,13 +203,9 @@ class ProcessRerunSink:
             self._stop_child()
         if self._broken == _DIED:
             self._broken = self._died_message()
-        if self._pump_thread is not None:
-            self._pump_thread.join(1.0)
-        try:
-            self._conn.close()
-        except OSError:
-            pass
-        self._proc = self._conn = self._pump_thread = None
+        sock.close()
+        self._proc = self._sock = None
+        self._out.clear()
         if self._broken is not None:
             self._problem(self._broken)
         self.problems.extend(child_problems)
@@ -217,66 +217,77 @@ class ProcessRerunSink:
 
     # -- internals ----------------------------------------------------------------------------
 
-    def _put(self, msg: tuple, *, rows: int, t_end: float, droppable: bool) -> None:
-        if self._proc is None or self._broken is not None:
+    def _put(self, msg: tuple, *, rows: int, droppable: bool) -> None:
+        if self._sock is None or self._broken is not None:
             return
         self._rows += rows
-        self._t_last = t_end
         try:
-            payload = pickle.dumps(msg, protocol=pickle.HIGHEST_PROTOCOL)
+            data = pickle.dumps(msg, protocol=pickle.HIGHEST_PROTOCOL)
         except Exception as exc:  # noqa: BLE001 - an unpicklable meta value, say
             self._problem(f"cannot pass {msg[0]!r} to the streaming process "
                           f"({type(exc).__name__}: {exc}); it was skipped")
             return
-        size = len(payload)
-        stalled = False
-        with self._cond:
-            if self._queue and self._queued_bytes + size > self.max_queue_bytes:
-                if droppable:
-                    if msg[0] == "write":
-                        self._dropped_blocks += 1
-                    self._dropped_rows += rows
-                    return
-                taken, since = self._taken, time.monotonic()
-                while (self._queue and self._queued_bytes + size > self.max_queue_bytes
-                       and self._broken is None):
-                    if self._taken != taken:
-                        taken, since = self._taken, time.monotonic()
-                    left = since + self.stall_timeout_s - time.monotonic()
-                    if left <= 0:
-                        stalled = True
-                        break
-                    self._cond.wait(min(left, 0.1))
-            if not stalled and self._broken is None:
-                self._queue.append((payload, size, rows, t_end))
-                self._queued_bytes += size
-                self._cond.notify_all()
-        if stalled:
-            self._set_broken(f"the streaming process took nothing for {self.stall_timeout_s:g} s "
-                             f"and was killed at run time {t_end:.3f} s; the recording holds at "
-                             f"most the first {self.rows_sent} rows, the run went on")
-            self._stop_child()
-
-    def _pump(self) -> None:
-        """Thread: send queued payloads to the child, in order, until the stop marker."""
-        while True:
-            with self._cond:
-                while not self._queue:
-                    self._cond.wait()
-                payload, size, rows, t_end = self._queue[0]
-            if payload is _STOP:
+        frame = _HEADER.pack(len(data)) + data
+        self._push()
+        if self._out and self._out_bytes + len(frame) > self.max_queue_bytes:
+            if droppable:
+                if msg[0] == "write":
+                    self._dropped_blocks += 1
+                self._dropped_rows += rows
                 return
+            if not self._wait_for_room(len(frame)):
+                return
+        self._out.append([memoryview(frame), rows])
+        self._out_bytes += len(frame)
+        self._push()
+
+    def _push(self) -> None:
+        """Send what the socket takes now, without blocking."""
+        sock = self._sock
+        while self._out and self._broken is None:
+            item = self._out[0]
             try:
-                self._conn.send_bytes(payload)
-            except (OSError, ValueError):
+                n = sock.send(item[0])
+            except (BlockingIOError, InterruptedError):
+                return
+            except OSError:
                 self._set_broken(_DIED)
                 return
-            with self._cond:
-                self._queue.popleft()
-                self._queued_bytes -= size
-                self._taken += 1
-                self.rows_sent += rows
-                self._cond.notify_all()
+            self._out_bytes -= n
+            self._sent_bytes += n
+            if n == len(item[0]):
+                self._out.popleft()
+                self.rows_sent += item[1]
+            else:
+                item[0] = item[0][n:]
+                return
+
+    def _wait_for_room(self, size: int) -> bool:
+        """Block (``save``) until ``size`` more bytes fit; False if the child stalled and was
+        killed."""
+        progress, since = self._sent_bytes, time.monotonic()
+        while self._out and self._out_bytes + size > self.max_queue_bytes:
+            if self._broken is not None:
+                return False
+            if self._sent_bytes != progress:
+                progress, since = self._sent_bytes, time.monotonic()
+            left = since + self.stall_timeout_s - time.monotonic()
+            if left <= 0:
+                self._set_broken(f"the streaming process took nothing for "
+                                 f"{self.stall_timeout_s:g} s and was killed at run time "
+                                 f"{self._t_last:.3f} s; the recording holds at most the first "
+                                 f"{self.rows_sent} rows, the run went on")
+                self._stop_child()
+                return False
+            self._wait_writable(min(left, 0.1))
+            self._push()
+        return self._broken is None
+
+    def _wait_writable(self, timeout_s: float) -> None:
+        try:
+            select.select([], [self._sock], [], max(0.0, timeout_s))
+        except (OSError, ValueError):
+            pass
 
     def _died_message(self) -> str:
         proc = self._proc
@@ -294,12 +305,10 @@ class ProcessRerunSink:
                 "the run went on")
 
     def _set_broken(self, message: str) -> None:
-        with self._cond:
-            if self._broken is None:
-                self._broken = message
-            self._queue = deque(item for item in self._queue if item[0] is _STOP)
-            self._queued_bytes = 0
-            self._cond.notify_all()
+        if self._broken is None:
+            self._broken = message
+        self._out.clear()
+        self._out_bytes = 0
 
     def _stop_child(self) -> None:
         proc = self._proc
@@ -317,9 +326,10 @@ class ProcessRerunSink:
 
 # ---------------------------------------------------------------------------------- the child
 
-def _start_child() -> tuple[subprocess.Popen, Connection]:
+def _start_child() -> tuple[subprocess.Popen, socket.socket]:
     """A fresh interpreter (``sys.executable``, the parent's ``sys.path`` on ``PYTHONPATH``)
-    running :func:`_child_main` on one end of a socket pair; returns it and the other end.
+    running :func:`_child_main` on one end of a socket pair; returns it and the other end
+    (non-blocking).
 
     A fresh ``exec``, never a fork of this process (numba's threads exist here). Not
     ``multiprocessing.Process``: its ``spawn`` re-runs the parent's ``__main__`` script in the
@@ -330,12 +340,11 @@ def _start_child() -> tuple[subprocess.Popen, Connection]:
         raise RuntimeError("sys.executable is empty, no Python to start")
     ours, theirs = socket.socketpair()
     try:
-        for sock in (ours, theirs) if _SOCKET_BUFFER else ():  # room for ~40 blocks in flight: fewer wake-ups of the pump
+        for sock in (ours, theirs):
             sock.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, _SOCKET_BUFFER)
             sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, _SOCKET_BUFFER)
         fd = theirs.fileno()
-        path = [p for p in sys.path if p]
-        env = dict(os.environ, PYTHONPATH=os.pathsep.join(path))
+        env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in sys.path if p))
         proc = subprocess.Popen([sys.executable, "-c", _BOOT, str(fd)], pass_fds=(fd,),
                                 stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, env=env)
     except BaseException:
@@ -343,7 +352,35 @@ def _start_child() -> tuple[subprocess.Popen, Connection]:
         raise
     finally:
         theirs.close()
-    return proc, Connection(ours.detach())
+    ours.setblocking(False)
+    return proc, ours
+
+
+def _recv_exact(sock: socket.socket, n: int, deadline: float | None = None) -> bytes:
+    """``n`` bytes from ``sock`` (blocking, or until ``deadline`` on a non-blocking socket);
+    EOFError at the end of input, TimeoutError past the deadline."""
+    buf = bytearray(n)
+    view, got = memoryview(buf), 0
+    while got < n:
+        if deadline is not None:
+            left = deadline - time.monotonic()
+            if left <= 0:
+                raise TimeoutError("no reply from the streaming process")
+            if not select.select([sock], [], [], left)[0]:
+                continue
+        try:
+            k = sock.recv_into(view[got:])
+        except (BlockingIOError, InterruptedError):
+            continue
+        if k == 0:
+            raise EOFError("the other end closed")
+        got += k
+    return bytes(buf)
+
+
+def _read_message(sock: socket.socket, deadline: float | None = None) -> Any:
+    (n,) = _HEADER.unpack(_recv_exact(sock, _HEADER.size, deadline))
+    return pickle.loads(_recv_exact(sock, n, deadline))
 
 
 class _NoPandas(importlib.abc.MetaPathFinder):
@@ -367,17 +404,23 @@ def _child_main(fd: int) -> None:
     sink's cost is mostly per call (about 2.4 ms for 1000 rows, 5 ms for 10000), so the child
     catches up about 5x faster. The recording holds the same samples either way."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        os.nice(_CHILD_NICE)
+    except OSError:
+        pass
     if "pandas" not in sys.modules:
         sys.meta_path.insert(0, _NoPandas())
-    conn = Connection(fd)
+    sock = socket.socket(fileno=fd)
+    sock.setblocking(True)
     replay = _Replay()
     status, replied = "aborted", False
     try:
         while True:
-            if replay.pending and (replay.pending_rows >= _MERGE_ROWS or not conn.poll(0)):
+            if replay.pending and (replay.pending_rows >= _MERGE_ROWS
+                                   or not select.select([sock], [], [], 0)[0]):
                 replay.flush()
             try:
-                msg = pickle.loads(conn.recv_bytes())
+                msg = _read_message(sock)
             except (EOFError, OSError):
                 break
             if msg[0] == "close":
@@ -390,11 +433,12 @@ def _child_main(fd: int) -> None:
                                f"{exc}); streaming stopped, the run goes on")
     problems = replay.close(status)
     if replied:
+        data = pickle.dumps(("done", problems), protocol=pickle.HIGHEST_PROTOCOL)
         try:
-            conn.send(("done", problems))
+            sock.sendall(_HEADER.pack(len(data)) + data)
         except OSError:
             pass
-    conn.close()
+    sock.close()
 
 
 _MERGE_ROWS = 20_000  # most rows merged into one write of the child (20 s at 1 kHz)
