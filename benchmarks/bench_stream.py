@@ -1,5 +1,8 @@
-"""Cost of streaming to Rerun: a 1 kHz, 120 s run's blocks to a saved recording, and
-``write_recording`` of a 1-million-sample dataset (target < 5 s).
+"""Cost of streaming to Rerun: a 1 kHz, 120 s run's blocks to a saved recording (in this
+process, and what :class:`ProcessRerunSink` costs the loop's thread per block when the encoding
+runs in its child), and ``write_recording`` of a 1-million-sample dataset (target < 5 s).
+The end-to-end comparison of ``smaexp run`` with and without ``--rerun save`` is
+``benchmarks/bench_run_stream.py``.
 
 Run: ``/work/venv/bin/python benchmarks/bench_stream.py [--repeats N]``. Prints medians over
 the repeats (the machine is shared, so single numbers are noisy).
@@ -17,6 +20,7 @@ import numpy as np
 
 from smaexp.protocols import Channel
 from smaexp.run.stream import RerunSink, Target, write_recording
+from smaexp.run.stream_worker import ProcessRerunSink
 
 NAMES = ["reference", "displacement", "temperature", "temperature_cmd", "voltage",
          "displacement_true", "temperature_true", "p_term", "i_term", "d_term"]
@@ -53,6 +57,22 @@ def stream_run(blocks, path: Path | None) -> float:
     return time.perf_counter() - t0
 
 
+def process_sink_run(blocks, path: Path) -> tuple[float, float, float]:
+    """(median s per ``write`` on this thread, total s of the writes, s that ``close`` waited
+    for the child) for ``blocks`` written back to back through a :class:`ProcessRerunSink`."""
+    sink = ProcessRerunSink([Target("save", path=path)])
+    sink.open("bench", CHANNELS, {"name": "bench"})
+    per = []
+    for b in blocks:
+        t0 = time.perf_counter()
+        sink.write(b)
+        per.append(time.perf_counter() - t0)
+    t0 = time.perf_counter()
+    problems = sink.close("completed")
+    assert not problems, problems
+    return statistics.median(per), sum(per), time.perf_counter() - t0
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--repeats", type=int, default=5)
@@ -64,6 +84,7 @@ def main() -> None:
         base = [stream_run(blocks, None) for _ in range(args.repeats)]
         save = [stream_run(blocks, tmp / f"s{i}.rrd") for i in range(args.repeats)]
         size = (tmp / "s0.rrd").stat().st_size
+        proc = [process_sink_run(blocks, tmp / f"p{i}.rrd") for i in range(args.repeats)]
         rec = []
         for i in range(args.repeats):
             t0 = time.perf_counter()
@@ -76,6 +97,9 @@ def main() -> None:
     print(f"  save .rrd         median {med(save) * 1e3:8.1f} ms  "
           f"({med(save) / 120 * 1e3:.2f} ms per block, {med(save) / 120:.2%} of a 1 s block's "
           f"real time; file {size / 1e6:.1f} MB)")
+    print(f"  ProcessRerunSink  on the loop's thread: median {med(p[0] for p in proc) * 1e6:6.1f} us "
+          f"per block, {med(p[1] for p in proc) * 1e3:.1f} ms for all 120 (pickle + send); close "
+          f"then waited {med(p[2] for p in proc):.2f} s for the child (start, import rerun, encode)")
     print(f"write_recording, 1,000,000 rows x {len(NAMES)} channels: median {med(rec):.2f} s "
           f"(target < 5 s; file {big_size / 1e6:.1f} MB)  runs: {', '.join(f'{x:.2f}' for x in rec)}")
 

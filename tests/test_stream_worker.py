@@ -186,6 +186,22 @@ def test_every_sample_and_the_model_reach_the_file(tmp_path):
     assert static["/__properties/end"][0].column("rows").to_pylist() == [[30_000]]
 
 
+def _nice(pid: int) -> int:
+    return int(Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[16])
+
+
+def test_the_child_yields_to_the_loop(tmp_path):
+    """The child runs at nice +10 (capped at 19) relative to the loop's process."""
+    sink = ProcessRerunSink([Target("save", path=tmp_path / "n.rrd")])
+    sink.open("nice", CHANNELS, {})
+    pid, want = _child_of(sink), min(19, _nice(os.getpid()) + 10)
+    deadline = time.monotonic() + 10
+    while _nice(pid) != want and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert _nice(pid) == want
+    assert sink.close("completed") == []
+
+
 def test_a_bad_block_is_the_childs_problem_not_the_loops(tmp_path):
     path = tmp_path / "bad.rrd"
     sink = ProcessRerunSink([Target("save", path=path)])
