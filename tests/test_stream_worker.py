@@ -213,6 +213,35 @@ def test_a_bad_block_is_the_childs_problem_not_the_loops(tmp_path):
     assert len(problems) == 1 and "displacement" in problems[0] and problems[0].startswith("rerun: ")
 
 
+def test_a_failure_inside_the_child_is_reported_at_close(tmp_path):
+    """A message that cannot be replayed (here: it raises while the child unpickles it) stops
+    the child's streaming; close still gets the child's reply, with the reason, and what came
+    before is in the recording."""
+    import operator
+
+    class Boom:
+        def __reduce__(self):
+            return operator.truediv, (1, 0)
+
+    class Local:  # cannot be pickled at all: the parent skips it and says so
+        pass
+
+    path = tmp_path / "f.rrd"
+    sink = ProcessRerunSink([Target("save", path=path)])
+    sink.open("fails", CHANNELS, {})
+    first = make_blocks(1, 100)[0]
+    sink.write(first)
+    sink.write_model(0.0, Local())
+    sink.write({"t": np.zeros(1), "x": Boom()})
+    sink.write(make_blocks(2, 100)[1])
+    problems = sink.close("completed")
+    assert len(problems) == 2, problems
+    assert "cannot pass 'model'" in problems[0]
+    assert "ZeroDivisionError" in problems[1] and "streaming stopped" in problems[1]
+    rrd, _ = read_rrd(path)
+    assert_every_sample(rrd, [first])
+
+
 def test_save_waits_for_a_stalled_child_then_kills_it(tmp_path):
     """With a save target nothing is dropped: a full queue makes write wait, at most
     stall_timeout_s of no progress; then the child is killed and the rest skipped at once."""

@@ -414,23 +414,31 @@ def _child_main(fd: int) -> None:
     sock.setblocking(True)
     replay = _Replay()
     status, replied = "aborted", False
-    try:
-        while True:
+    while True:
+        try:
             if replay.pending and (replay.pending_rows >= _MERGE_ROWS
                                    or not select.select([sock], [], [], 0)[0]):
                 replay.flush()
-            try:
-                msg = _read_message(sock)
-            except (EOFError, OSError):
-                break
-            if msg[0] == "close":
-                status, replied = msg[1], True
-                break
+        except Exception as exc:  # noqa: BLE001 - reported to the parent at close
+            replay.fail(exc)
+        try:
+            msg = _read_message(sock)
+        except (EOFError, OSError):
+            break
+        except Exception as exc:  # noqa: BLE001 - a message that does not unpickle
+            replay.fail(exc)
+            continue
+        if msg[0] == "close":
+            status, replied = msg[1], True
+            break
+        try:
             replay.handle(msg)
+        except Exception as exc:  # noqa: BLE001
+            replay.fail(exc)
+    try:
         replay.flush()
-    except Exception as exc:  # noqa: BLE001 - reported to the parent at close
-        replay.problems.append(f"{_PREFIX}the streaming process failed ({type(exc).__name__}: "
-                               f"{exc}); streaming stopped, the run goes on")
+    except Exception as exc:  # noqa: BLE001
+        replay.fail(exc)
     problems = replay.close(status)
     if replied:
         data = pickle.dumps(("done", problems), protocol=pickle.HIGHEST_PROTOCOL)
@@ -452,8 +460,24 @@ class _Replay:
         self.problems: list[str] = []
         self.pending: list[dict[str, np.ndarray]] = []
         self.pending_rows = 0
+        self.failed = False
+
+    def fail(self, exc: BaseException) -> None:
+        """Stop replaying and say why, once; blocks received before the failure are still
+        written if they can be."""
+        if self.failed:
+            return
+        self.problems.append(f"{_PREFIX}the streaming process failed ({type(exc).__name__}: "
+                             f"{exc}); streaming stopped, the run goes on")
+        self.failed = True
+        try:
+            self.flush()
+        except Exception:  # noqa: BLE001 - the failure may have been this very flush
+            self.pending, self.pending_rows = [], 0
 
     def handle(self, msg: tuple) -> None:
+        if self.failed:
+            return
         op = msg[0]
         if op == "write" and self.sink is not None:
             block = msg[1]
