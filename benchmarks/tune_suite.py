@@ -133,21 +133,98 @@ PI_AXES = {"controller.kp": [0.5, 1.0, 2.0, 4.0, 8.0, 16.0],
 TEMP_PID_AXES = {"controller.temp_pid.kp": [0.1, 0.3, 1.0],
                  "controller.temp_pid.ki": [0.1, 0.5, 2.0]}
 
-KP_AXES = {"controller.gamma": [0.0, 3.0, 10.0, 30.0],
-           "controller.bounds": ["nonnegative", "eq29", "none"],
-           **TEMP_PID_AXES}
+# Adaptive controllers: two stages. (1) identification variants of ident_*.yaml (run in memory,
+# final model saved to a temporary file); (2) the control grid over those initial models and
+# the online-adaptation settings. The thesis's own values are always among the candidates.
+KP_IDENT_AXES = {"controller.K": [10, 19],
+                 "controller.gamma": [1.0, 10.0],
+                 "controller.bounds": ["nonnegative", "eq29", "none"]}
+KP_AXES = {"controller.gamma": [0.0, 1.0, 10.0, 30.0],
+           "controller.bounds": ["nonnegative", "eq29"],
+           "controller.adapt_range_mm": [None, [0.5, 16.5]]}
 
-GLOMAP_AXES = {"controller.gain": [0.0, 3.0, 10.0, 30.0],
+GLOMAP_IDENT_AXES = {"controller.gain": [0.3, 1.0, 10.0]}
+GLOMAP_AXES = {"controller.gain": [0.0, 1.0, 10.0, 30.0],
                "controller.rate_lead_s": [0.0, 0.5],
-               **TEMP_PID_AXES}
+               "controller.adapt_range_mm": [None, [0.5, 16.5]]}
+
+
+def _identify_to(args):
+    spec, over, path = args
+    from smaexp.models.files import save_model
+
+    ctrl = simulate(spec, over)["controller"]
+    save_model(next(iter(ctrl.models().values())), path)
+    return path
 
 
 def search(which: str, workers: int, settle: float) -> None:
-    specs = {"pi": ("step_pi.yaml", "sine_pi.yaml"), "kp": ("step_kp.yaml", "sine_kp.yaml"),
-             "glomap": ("step_glomap.yaml", "sine_glomap.yaml")}[which]
-    axes = {"pi": PI_AXES, "kp": KP_AXES, "glomap": GLOMAP_AXES}[which]
-    jobs = [(s, o) for s in specs for o in grid(s, axes)]
-    run_grid(jobs, workers, settle)
+    if which == "pi":
+        jobs = [(s, o) for s in ("step_pi.yaml", "sine_pi.yaml") for o in grid(s, PI_AXES)]
+        run_grid(jobs, workers, settle)
+        return
+    ident_spec, ident_axes, axes, specs = {
+        "kp": ("ident_kp.yaml", KP_IDENT_AXES, KP_AXES, ("step_kp.yaml", "sine_kp.yaml")),
+        "glomap": ("ident_glomap.yaml", GLOMAP_IDENT_AXES, GLOMAP_AXES,
+                   ("step_glomap.yaml", "sine_glomap.yaml"))}[which]
+    with tempfile.TemporaryDirectory() as tmp:
+        idents = grid(ident_spec, ident_axes)
+        paths = [str(Path(tmp) / f"ident{i}.json") for i in range(len(idents))]
+        with ProcessPoolExecutor(max_workers=workers) as ex:
+            list(ex.map(_identify_to, [(ident_spec, o, p) for o, p in zip(idents, paths)]))
+        for i, o in enumerate(idents):
+            print(f"ident{i}: {ident_spec} {' '.join(o)}")
+        jobs = []
+        for s in specs:
+            for i, p in enumerate(paths):
+                extra = [f"controller.model_file={p}"]
+                if which == "kp":  # the file fixes K; the spec must not contradict it
+                    extra.append(f"controller.K={json.dumps(json.loads(Path(p).read_text())['hyperparameters']['K'])}")
+                for o in grid(s, axes):
+                    jobs.append((s, extra + o))
+        run_grid(jobs, workers, settle, top=10)
+
+
+def _ident_candidate(args):
+    """Identify with ``ident_overrides`` on ``ident_spec``, then score the final model: its
+    fixed prediction RMS (deg C) on ``fixed_spec`` (another seed), inside the adaptation
+    window, and the tracking RMS (mm) of ``track_spec`` with it fixed."""
+    ident_spec, ident_over, fixed_spec, track_specs, settle = args
+    from smaexp.models.files import save_model
+
+    d = simulate(ident_spec, ident_over)
+    ctrl = d["controller"]
+    name = next(iter(ctrl.models()))
+    with tempfile.TemporaryDirectory() as tmp:
+        f = Path(tmp) / "m.json"
+        save_model(ctrl.models()[name], f)
+        fx = simulate(fixed_spec, [f"controller.model_file={f}"])
+        fc = fx["controller"]
+        e = fc.identification_errors()
+        tracks = [score(s, [f"controller.model_file={f}", "controller.adapt=false"], settle)
+                  for s in track_specs]
+    e = e[np.isfinite(e)]
+    pred = float(np.sqrt(np.mean(e * e))) if e.size else math.inf
+    return ident_over, pred, [(t["rms"], t["max"]) for t in tracks]
+
+
+def search_identification(which: str, workers: int, settle: float) -> None:
+    if which == "kp":
+        axes = {"controller.gamma": [0.1, 0.3, 1.0, 3.0, 10.0],
+                "controller.bounds": ["nonnegative", "eq29", "none"]}
+        args = ("ident_kp.yaml", "fixed_kp.yaml", ["sine_kp.yaml", "step_kp.yaml"])
+    else:
+        axes = {"controller.gain": [0.1, 0.3, 1.0, 3.0, 10.0]}
+        args = ("ident_glomap.yaml", "fixed_glomap.yaml", ["sine_glomap.yaml", "step_glomap.yaml"])
+    jobs = [(args[0], o, args[1], args[2], settle) for o in grid(args[0], axes)]
+    with ProcessPoolExecutor(max_workers=workers) as ex:
+        res = list(ex.map(_ident_candidate, jobs))
+    res.sort(key=lambda r: r[2][0][0])
+    print(f"== identification {which}: fixed-model prediction RMS (C) on {args[1]}; tracking "
+          f"RMS/max (mm) with the model fixed on {', '.join(args[2])}")
+    for over, pred, tr in res:
+        print(f"  pred {pred:6.2f} C  " + "  ".join(f"{r:.3f}/{m:.2f}" for r, m in tr)
+              + "  " + " ".join(over))
 
 
 def score_suite(settle: float) -> None:
@@ -171,6 +248,62 @@ def identify() -> None:
                 shutil.copyfile(out.run_dir / art[stem], SUITE / "models" / dest)
                 prov = json.loads((SUITE / "models" / dest).read_text())["provenance"]
                 print(f"{spec}: {stem} -> models/{dest}  (fit_rms {prov.get('fit_rms')})")
+            for dest, make in OFFLINE_FITS.get(spec, {}).items():
+                model, prov = make(out.run_dir, out.run_id)
+                from smaexp.models.files import save_model
+                save_model(model, SUITE / "models" / dest, provenance=prov)
+                print(f"{spec}: offline fit -> models/{dest}  (fit_rms {prov['fit_rms']:.3f})")
+
+
+def _window_data(run_dir: Path, heating_only: bool = False, window=(0.5, 16.5)):
+    """(displacement, temperature) of a run, temperature NaN outside the adaptation window
+    (and, with ``heating_only``, where the smoothed displacement is not rising > 0.2 mm/s)."""
+    import pandas as pd
+
+    df = pd.read_parquet(run_dir / "signals.parquet")
+    d = df["displacement"].to_numpy()
+    T = df["temperature"].to_numpy()
+    keep = (d > window[0]) & (d < window[1])
+    if heating_only:
+        dt = float(np.median(np.diff(df["t"].to_numpy())))
+        sm = pd.Series(d).rolling(int(round(0.2 / dt)), center=True, min_periods=1).mean()
+        keep &= np.gradient(sm.to_numpy(), dt) > 0.2
+    return d, np.where(keep, T, np.nan)
+
+
+def _kp_ls(K: int):
+    """Offline bounded least squares (eq. 18, bounds eq. 29, ridge 1) of the inverse KP model
+    on an identification run's (displacement, temperature), inside the adaptation window."""
+    def make(run_dir, run_id):
+        from smaexp.models.kp import KPModel
+
+        d, T = _window_data(run_dir)
+        m = KPModel(K=K, input_range=(0.0, 18.0)).fit(d[::5], T[::5], bounds="eq29", ridge=1.0)
+        return m, {"source_runs": [run_id], "input_column": "displacement",
+                   "output_column": "temperature", "method": "offline", "bounds": "eq29",
+                   "ridge": 1.0, "samples": "every 5th, displacement in (0.5, 16.5) mm",
+                   "fit_rms": m.fit_rms_}
+    return make
+
+
+def _glomap_ls_heating(run_dir, run_id):
+    """Offline least squares of g11 (eq. 41) on the heating-branch samples of a run."""
+    from smaexp.models.glomap import GloMapModel
+
+    d, T = _window_data(run_dir, heating_only=True)
+    g = GloMapModel(n_elements=1, degree=3, input_range=(0.0, 15.0), thesis_form=True)
+    g.fit(d[::5], T[::5])
+    return g, {"source_runs": [run_id], "input_column": "displacement",
+               "output_column": "temperature", "method": "offline",
+               "samples": "every 5th, displacement in (0.5, 16.5) mm and rising > 0.2 mm/s",
+               "fit_rms": g.fit_rms_}
+
+
+OFFLINE_FITS = {
+    "ident_kp_eq29.yaml": {"inverse_kp_ls_k10.json": _kp_ls(10),
+                           "inverse_kp_ls_k19.json": _kp_ls(19)},
+    "ident_glomap.yaml": {"inverse_glomap_ls_heating.json": _glomap_ls_heating},
+}
 
 
 IDENTIFICATIONS = [
@@ -214,12 +347,15 @@ def bench() -> None:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("what", choices=["pi", "kp", "glomap", "identify", "score", "bench"])
+    ap.add_argument("what", choices=["pi", "kp", "glomap", "ident-kp", "ident-glomap",
+                                     "identify", "score", "bench"])
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--settle", type=float, default=10.0)
     a = ap.parse_args()
     if a.what in ("pi", "kp", "glomap"):
         search(a.what, a.jobs, a.settle)
+    elif a.what.startswith("ident-"):
+        search_identification(a.what[6:], a.jobs, a.settle)
     elif a.what == "identify":
         identify()
     elif a.what == "score":

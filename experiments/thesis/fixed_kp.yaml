@@ -21,5 +21,6 @@ controller:
   kind: identify_kp
   model_file: models/inverse_kp_vi_a.json
   adapt: false
+  adapt_range_mm: [0.5, 16.5]   # no adaptation here; the window only selects fit_rms samples
   bounds: nonnegative
   temp_pid: {kp: 1.6, ki: 0.5}

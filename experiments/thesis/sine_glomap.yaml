@@ -6,7 +6,17 @@
 # -> inner PID temperature loop -> voltage; g11 adapts online from the measured (displacement,
 # temperature) pairs (eqs. 38-40). The rate network g12 (eq. 42) is identified alongside and
 # used in the command only if rate_lead_s > 0 (T_cmd += rate_lead_s g12(dr/dt)).
-# TUNING: see the comments at controller below and experiments/thesis/README.md.
+# TUNING (benchmarks/tune_suite.py glomap and the offline fits of `identify`; RMS error after
+# 10 s; full log in README.md): initial networks from ident_glomap.yaml (online, gains 0.3, 1,
+# 10), an offline least-squares fit of all its samples, and one of its heating-branch samples
+# only, times Gamma = gain I with gain in {0, 1, 10, 30}, rate lead {0, 0.5 s} and the
+# adaptation window {none, [0.5, 16.5] mm}; inner PID as for the KP controller.
+# A memoryless network cannot hold both branches of this rig's ~25 C wide loop: the thesis's
+# online networks and the all-samples fit give a command that falls with the displacement
+# (positive feedback) or stays below the austenite start (the wire never moves: RMS 8.5 mm
+# sine, 10.5 mm step). The heating-branch fit is monotone and works; online adaptation on top
+# of it made every case worse (gain 10: RMS 5.1 mm sine), so the tuned gain is 0: g11 stays
+# fixed, the rate network g12 still identifies (rate_gain 0.15, logged as rate_model_error).
 name: sine_glomap
 description: Adaptive inverse GLO-MAP control, sinusoidal reference (thesis Fig. 33c, Table 4)
 seed: 1
@@ -22,9 +32,9 @@ plant:
   kind: simulated_wire
 controller:
   kind: inverse_glomap
-  model_file: models/inverse_glomap.json    # from ident_glomap.yaml (Ch. V-F), refined online
+  model_file: models/inverse_glomap_ls_heating.json   # LS of ident_glomap.yaml's heating branch
   adapt: true
-  gain: 10.0
+  gain: 0.0          # tuned (thesis: 10); see above
   rate_model: true
   rate_range_mm_s: [-100.0, 100.0]
   rate_gain: 0.15

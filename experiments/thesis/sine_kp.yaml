@@ -6,7 +6,17 @@
 # temperature command -> inner PID temperature loop -> voltage. The identification memory,
 # sharing the weights, is driven by the measured displacement and adapts the weights from the
 # measured temperature (eqs. 25-26 with projection).
-# TUNING: see the comments at controller below and experiments/thesis/README.md.
+# TUNING (benchmarks/tune_suite.py kp; RMS error after 10 s; full log in README.md):
+# initial models from the identification run ident_kp_eq29.yaml -- its online weights, the
+# thesis's VI-A weights (ident_kp.yaml, theta >= 0), and offline bounded least squares fits
+# (eq. 29 bounds, K = 10 and 19) of its data -- times gamma in {0, 1, 10, 30}, online bounds
+# {nonnegative, eq29} and the adaptation window {none, [0.5, 16.5] mm}; the inner temperature
+# PID was tuned first on temperature steps (overshoot and rise time; kp 1.6 V/C, ki 0.5 V/(C s)).
+# Best: the least-squares initial model refined online with theta >= 0 (the projection clips
+# the fit's negative weights on the first update: a nonnegative KP model is monotone, so the
+# online loop keeps the right sign of feedback; eq29 and free weights let the identified slope
+# turn negative and the wire runs away into full stroke, where hysteresis holds it).
+# With the thesis's own VI-A model and gamma = 10: RMS 8.5 (sine) / 10.5 (step) mm.
 name: sine_kp
 description: Adaptive inverse KP control, sinusoidal reference (thesis Fig. 33b, Table 4)
 seed: 1
@@ -22,9 +32,9 @@ plant:
   kind: simulated_wire
 controller:
   kind: inverse_kp
-  model_file: models/inverse_kp_vi_a.json   # from ident_kp.yaml (Ch. VI-A), refined online
+  model_file: models/inverse_kp_ls_k19.json   # offline LS of ident_kp_eq29.yaml's data, K = 19
   adapt: true
-  gamma: 10.0
+  gamma: 30.0
   bounds: nonnegative
   adapt_range_mm: [0.5, 16.5]
   max_temperature_cmd_c: 100.0

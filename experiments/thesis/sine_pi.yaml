@@ -7,6 +7,9 @@
 # kd in {0, 0.2} on this spec, scored by the RMS error after the first 10 s (the comparison
 # suite's tuning is in experiments/thesis/README.md). kd with a 20 ms filter damps the
 # LVDT noise that a large kp would otherwise put on the drive.
+# Retuned with the suite's search (benchmarks/tune_suite.py pi: kp {0.5..16} x ki {1..40} x
+# kd {0, 0.2}, the same scoring as the adaptive controllers): kp 16, ki 40, kd 0.2 gives
+# RMS 0.390 mm after 10 s (was 0.440 mm with kp 8, ki 20, kd 0.2).
 name: sine_pi
 description: PI position control, sinusoidal reference (thesis Fig. 33a, Table 4)
 seed: 1
@@ -22,7 +25,7 @@ plant:
   kind: simulated_wire
 controller:
   kind: pid_displacement
-  kp: 8.0
-  ki: 20.0
+  kp: 16.0
+  ki: 40.0
   kd: 0.2
   derivative_tau: 0.02

@@ -155,6 +155,7 @@ class _InverseBase:
         self._w_t: list[float] = []
         self._w_rows: list[np.ndarray] = []
         self._errors: list[float] = []
+        self._inside: list[bool] = []
         self._t_last = 0.0
         self._g_prev = math.nan
         self._g_rate = 0.0
@@ -212,10 +213,13 @@ class _InverseBase:
         """The a-priori identification errors of every step so far (deg C, NaN where skipped)."""
         return np.asarray(self._errors, dtype=float)
 
-    def identification_rms(self, last_s: float | None = None) -> float:
+    def identification_rms(self, last_s: float | None = None, in_window: bool = False) -> float:
         """RMS of the finite a-priori identification errors (deg C), over the whole run or its
-        last ``last_s`` seconds; NaN if there are none."""
+        last ``last_s`` seconds, and with ``in_window`` only where the measured displacement
+        was inside ``adapt_range``; NaN if there are none."""
         e = self.identification_errors()
+        if in_window:
+            e = np.where(np.asarray(self._inside, dtype=bool), e, np.nan)
         if last_s is not None and e.size and self._t_last > 0:
             dt = self._t_last / max(e.size - 1, 1)
             n = int(round(last_s / dt)) if dt > 0 else e.size
@@ -336,6 +340,7 @@ class InverseKPController(_InverseBase):
             pred = self._id.step(d)
             e = T - pred
         self._errors.append(e)
+        self._inside.append(self._alo <= d <= self._ahi)
         if self.mode == "track":
             tc = self._clip_cmd(self._cmd.step(reference))
         else:
@@ -481,6 +486,7 @@ class InverseGloMapController(_InverseBase):
             pred = self._predict1(m, d)
             e = T - pred
         self._errors.append(e)
+        self._inside.append(self._alo <= d <= self._ahi)
         er = math.nan
         rm = self.rate_model
         if rm is not None:

@@ -11,8 +11,9 @@
   (:func:`smaexp.models.files.save_model`) with provenance: the run id, input column
   ``displacement``, output column ``temperature`` (the rate model: their rates), method
   ``online`` (adapted in the run) or ``fixed`` (weights unchanged from ``model_file``), the
-  identification RMS error (deg C; a priori, over the last quarter of the run) and the whole
-  run's RMS.
+  identification RMS error ``fit_rms`` (deg C; a priori, over the last quarter of the run and,
+  with an adaptation window, only where the displacement was inside it, where the model is
+  meant to hold) and the whole run's RMS of every finite error, ``fit_rms_whole_run``.
 """
 
 from __future__ import annotations
@@ -68,8 +69,11 @@ def write_artifacts(ctrl, *, run_dir, run_id: str) -> dict[str, str]:
             "controller_mode": ctrl.mode,
         }
         if not rate:
-            prov["fit_rms"] = _finite_or_none(ctrl.identification_rms(last))
-            prov["fit_rms_window_s"] = last
+            windowed = ctrl.adapt_range is not None
+            prov["fit_rms"] = _finite_or_none(ctrl.identification_rms(last, in_window=windowed))
+            prov["fit_rms_last_s"] = last
+            if windowed:
+                prov["fit_rms_displacement_mm"] = [float(v) for v in ctrl.adapt_range]
             prov["fit_rms_whole_run"] = _finite_or_none(ctrl.identification_rms())
         if ctrl.kind == "kp":
             prov["gamma"] = float(ctrl.gamma)

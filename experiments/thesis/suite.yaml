@@ -1,0 +1,26 @@
+# The thesis comparison (Ch. VI-B, Table 4 and Fig. 32) and identification reproductions
+# (Ch. IV-E, V-F, VI-A), read by `smaexp report experiments/thesis/suite.yaml`.
+# Format: smaexp/analysis/report.py (name, description, metrics window, runs with spec, set,
+# label); the report groups runs by test (sine reference -> Table 4 "sinusoid", staircase ->
+# "step", identify_* controllers -> "identification") and by label, and prints the thesis's
+# values (Table 4, in cm) beside ours. Within each table the three specs share reference, rig,
+# seed and duration. fixed_kp.yaml and fixed_glomap.yaml need the model files that
+# `benchmarks/tune_suite.py identify` writes into models/ (committed).
+name: thesis
+description: PI vs adaptive inverse KP vs adaptive inverse GLO-MAP on the simulated thesis rig (Ch. VI-B), and the identification runs (Ch. IV-E, V-F, VI-A)
+metrics:
+  skip_s: 10.0        # the tuning's score: RMS error after the first 10 s (the settling window)
+  step_skip_s: 10.0
+runs:
+  - {spec: sine_pi.yaml, label: PI}
+  - {spec: sine_kp.yaml, label: KP model}
+  - {spec: sine_glomap.yaml, label: O.P. network}
+  - {spec: step_pi.yaml, label: PI}
+  - {spec: step_kp.yaml, label: KP model}
+  - {spec: step_glomap.yaml, label: O.P. network}
+  - {spec: ident_kp.yaml, label: KP identification (VI-A)}
+  - {spec: fixed_kp.yaml, label: KP fixed after 123 s (VI-A)}
+  - {spec: ident_kp_eq29.yaml, label: KP identification (eq. 29 bounds)}
+  - {spec: ident_glomap.yaml, label: O.P. identification (V-F)}
+  - {spec: fixed_glomap.yaml, label: O.P. fixed after 123 s}
+  - {spec: ident_ch4.yaml, label: KP inverse of a KP plant (IV-E)}
