@@ -11,7 +11,8 @@
   (:func:`smaexp.models.files.save_model`) with provenance: the run id, input column
   ``displacement``, output column ``temperature`` (the rate model: their rates), method
   ``online`` (adapted in the run) or ``fixed`` (weights unchanged from ``model_file``), the
-  identification RMS error ``fit_rms`` (deg C; a priori, over the last quarter of the run and,
+  identification RMS error ``fit_rms`` (deg C; a priori, over the last quarter of the run,
+  ``fit_rms_window_s`` seconds, and,
   with an adaptation window, only where the displacement was inside it, where the model is
   meant to hold) and the whole run's RMS of every finite error, ``fit_rms_whole_run``.
 """
@@ -71,7 +72,7 @@ def write_artifacts(ctrl, *, run_dir, run_id: str) -> dict[str, str]:
         if not rate:
             windowed = ctrl.adapt_range is not None
             prov["fit_rms"] = _finite_or_none(ctrl.identification_rms(last, in_window=windowed))
-            prov["fit_rms_last_s"] = last
+            prov["fit_rms_window_s"] = last
             if windowed:
                 prov["fit_rms_displacement_mm"] = [float(v) for v in ctrl.adapt_range]
             prov["fit_rms_whole_run"] = _finite_or_none(ctrl.identification_rms())
