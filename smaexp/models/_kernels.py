@@ -161,9 +161,15 @@ def _kp_adapt_one(kappa, theta, s, inv_a, state, u, y, dt_gamma, lower, upper, r
     if not np.isfinite(g):
         return e
     K = s.shape[0]
+    # kappa_ii is its row's maximum and every row is non-increasing in j (max with the
+    # non-increasing r(u - s_j), min with a constant keep that), so a row's update stops at its
+    # first zero kappa: those weights stay as they are, already inside their bounds.
     for i in range(K):
         for j in range(i, K):
-            t = theta[i, j] + g * kappa[i, j]
+            k = kappa[i, j]
+            if k == 0.0:
+                break
+            t = theta[i, j] + g * k
             lo = lower[i, j]
             hi = upper[i, j]
             t = lo if t < lo else t
@@ -173,8 +179,23 @@ def _kp_adapt_one(kappa, theta, s, inv_a, state, u, y, dt_gamma, lower, upper, r
 
 
 @njit(**_JIT)
+def _project(theta, lower, upper):
+    """Clip every upper-triangle weight to [lower, upper] (the projection of eq. (26))."""
+    K = theta.shape[0]
+    for i in range(K):
+        for j in range(i, K):
+            t = theta[i, j]
+            lo = lower[i, j]
+            hi = upper[i, j]
+            t = lo if t < lo else t
+            t = hi if t > hi else t
+            theta[i, j] = t
+
+
+@njit(**_JIT)
 def kp_adapt_step(kappa, theta, s, inv_a, state, u, y, dt_gamma, lower, upper):
-    """Single-sample entry point of :func:`_kp_adapt_one`."""
+    """Single-sample entry point of :func:`_kp_adapt_one`; projects the weights first."""
+    _project(theta, lower, upper)
     rv = np.empty(s.shape[0])
     return _kp_adapt_one(kappa, theta, s, inv_a, state, u, y, dt_gamma, lower, upper, rv)
 

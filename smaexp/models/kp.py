@@ -15,7 +15,8 @@ Numerics follow DESIGN.md section 5 (binding, model files depend on it):
 - Default ridge width ``a = (u_max - u_min) / (K - 1)``, eq. (43).
 - Adaptive law, eqs. (25), (26), (29): ``e = y - theta.kappa``,
   ``f = gamma e kappa / (1 + kappa.kappa)``, forward Euler ``theta += dt f``, then projection
-  (clipping) onto per-weight bounds ``[lower, upper]``.
+  (clipping) onto per-weight bounds ``[lower, upper]``. Initial weights outside the bounds are
+  projected before the first update (eq. (26) presumes theta inside them).
 
 Non-finite samples: a NaN or inf input leaves the memory unchanged and gives a NaN output; a
 non-finite input or target skips the weight update (its error is reported as NaN). The
