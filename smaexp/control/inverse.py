@@ -56,7 +56,8 @@ an attached viewer's ``write_model``); :meth:`finalize` stores them and the fina
 :mod:`smaexp.control.inverse_artifacts`).
 
 Cost: one step is a handful of Python operations around one compiled kernel call per model
-memory (about 5-15 us for K = 10; ``benchmarks/tune_suite.py --bench`` prints it).
+memory (``benchmarks/tune_suite.py bench`` prints it: 2.9 us for KP, K = 10, and 6.4 us for
+GLO-MAP with the rate network).
 """
 
 from __future__ import annotations
@@ -94,13 +95,8 @@ class _InverseBase:
     _extra_channels: tuple[Channel, ...] = ()
 
     def _init_common(self, temp_pid, adapt, mode, ambient_c, max_temperature_cmd_c,
-                     weights_every_s, adapt_range, adapt_min_rate, model_source) -> None:
+                     weights_every_s, adapt_range, model_source) -> None:
         self.adapt_range = adapt_range
-        self.adapt_min_rate = adapt_min_rate
-        self._min_rate = float(adapt_min_rate)
-        if not (math.isfinite(self._min_rate) and self._min_rate >= 0):
-            raise SpecError(f"adapt_min_rate must be >= 0 mm/s, got {adapt_min_rate!r}",
-                            key="adapt_min_rate_mm_s")
         if adapt_range is None:
             self._alo, self._ahi = -math.inf, math.inf
         else:
@@ -157,21 +153,9 @@ class _InverseBase:
         self._errors: list[float] = []
         self._inside: list[bool] = []
         self._t_last = 0.0
-        self._g_prev = math.nan
-        self._g_rate = 0.0
 
-    def _gate(self, d: float, dt: float) -> bool:
-        """Whether this sample may adapt: displacement inside ``adapt_range`` and, with
-        ``adapt_min_rate`` > 0, its filtered rate at least that fast (mm/s)."""
-        if self._min_rate > 0.0:
-            prev = self._g_prev
-            if d - d == 0.0:
-                if prev == prev:
-                    alpha = dt / (0.05 + dt)
-                    self._g_rate += alpha * ((d - prev) / dt - self._g_rate)
-                self._g_prev = d
-            if abs(self._g_rate) < self._min_rate:
-                return False
+    def _gate(self, d: float) -> bool:
+        """Whether this sample may adapt: the displacement is inside ``adapt_range``."""
         return self._alo <= d <= self._ahi
 
     def _clip_cmd(self, tc: float) -> float:
@@ -273,7 +257,7 @@ class InverseKPController(_InverseBase):
                  adapt: bool = True, temp_pid: TemperaturePID | None = None,
                  mode: str = "track", ambient_c: float = 20.0,
                  max_temperature_cmd_c: float = 100.0, weights_every_s: float = 0.1,
-                 adapt_range: tuple[float, float] | None = None, adapt_min_rate: float = 0.0,
+                 adapt_range: tuple[float, float] | None = None,
                  model_source: dict | None = None):
         self.model = model
         self.gamma = gamma
@@ -296,7 +280,7 @@ class InverseKPController(_InverseBase):
         self._id = model.new_memory()
         self._cmd = model.new_memory()
         self._init_common(temp_pid, adapt, mode, ambient_c, max_temperature_cmd_c,
-                          weights_every_s, adapt_range, adapt_min_rate, model_source)
+                          weights_every_s, adapt_range, model_source)
         self.reset()
 
     @property
@@ -333,7 +317,7 @@ class InverseKPController(_InverseBase):
     def step(self, t: float, reference: float, meas: Mapping[str, float], dt: float) -> dict[str, float]:
         d = meas["displacement"]
         T = meas["temperature"]
-        if self.adapt and self._gate(d, dt):
+        if self.adapt and self._gate(d):
             e = self._id.adapt_step(d, T, dt, self._gamma, self._lo, self._hi)
             pred = T - e if e == e else self._id.output()
         else:
@@ -392,7 +376,7 @@ class InverseGloMapController(_InverseBase):
                  temp_pid: TemperaturePID | None = None, mode: str = "track",
                  ambient_c: float = 20.0, max_temperature_cmd_c: float = 100.0,
                  weights_every_s: float = 0.1, adapt_range: tuple[float, float] | None = None,
-                 adapt_min_rate: float = 0.0, model_source: dict | None = None):
+                 model_source: dict | None = None):
         self.model = model
         self.rate_model = rate_model
         self.gain = gain
@@ -425,7 +409,7 @@ class InverseGloMapController(_InverseBase):
         self._tau = tau
         self._x1 = np.zeros(1)
         self._init_common(temp_pid, adapt, mode, ambient_c, max_temperature_cmd_c,
-                          weights_every_s, adapt_range, adapt_min_rate, model_source)
+                          weights_every_s, adapt_range, model_source)
         self.reset()
 
     def weight_matrix(self) -> np.ndarray:
@@ -477,7 +461,7 @@ class InverseGloMapController(_InverseBase):
         d = meas["displacement"]
         T = meas["temperature"]
         m = self.model
-        inside = self._gate(d, dt)
+        inside = self._gate(d)
         if self.adapt and inside:
             m.partial_fit(d, T, dt, self._gain)
             e = m.last_error_

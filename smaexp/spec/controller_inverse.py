@@ -70,9 +70,6 @@ class _InverseCtrl(Section):
     adapt_range_mm: Optional[tuple[float, float]] = Field(
         None, description="adapt only while the measured displacement is inside (mm); "
                           "None = always (thesis)")
-    adapt_min_rate_mm_s: float = Field(
-        0.0, ge=0, description="adapt only while |d displacement/dt| (filtered, 50 ms) is at "
-                               "least this (mm/s); 0 = always (thesis)")
     temp_pid: TempPIDSection = Field(default_factory=TempPIDSection)
 
     @model_validator(mode="after")
@@ -152,8 +149,7 @@ class _KPFields(_InverseCtrl):
             model, gamma=self.gamma, bounds=self.bounds, adapt=self.adapt,
             temp_pid=self.temp_pid.make(), mode=type(self).mode, ambient_c=ambient_c,
             max_temperature_cmd_c=self.max_temperature_cmd_c, weights_every_s=weights_every_s,
-            adapt_range=self.adapt_range_mm, adapt_min_rate=self.adapt_min_rate_mm_s,
-            model_source=source)
+            adapt_range=self.adapt_range_mm, model_source=source)
 
 
 class _GloMapFields(_InverseCtrl):
@@ -199,8 +195,7 @@ class _GloMapFields(_InverseCtrl):
             rate_lead_s=self.rate_lead_s, rate_tau_s=self.rate_tau_s, adapt=self.adapt,
             temp_pid=self.temp_pid.make(), mode=type(self).mode, ambient_c=ambient_c,
             max_temperature_cmd_c=self.max_temperature_cmd_c, weights_every_s=weights_every_s,
-            adapt_range=self.adapt_range_mm, adapt_min_rate=self.adapt_min_rate_mm_s,
-            model_source=source)
+            adapt_range=self.adapt_range_mm, model_source=source)
 
 
 class InverseKPCtrl(_KPFields):
