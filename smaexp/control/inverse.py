@@ -63,7 +63,7 @@ GLO-MAP with the rate network).
 from __future__ import annotations
 
 import math
-from typing import Any, Mapping
+from typing import Mapping
 
 import numpy as np
 
@@ -116,7 +116,7 @@ class _InverseBase:
         self.weights_every_s = weights_every_s
         self.model_source = model_source
         if self.temp_pid is None:
-            self.temp_pid = TemperaturePID(kp=0.5, ki=1.0, prefix="temp_pid")
+            self.temp_pid = TemperaturePID(kp=1.6, ki=0.5, prefix="temp_pid")
         if not isinstance(self.temp_pid, TemperaturePID):
             raise SpecError(f"temp_pid must be a TemperaturePID, got {type(temp_pid).__name__}",
                             key="temp_pid")
