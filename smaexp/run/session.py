@@ -51,22 +51,27 @@ def execute(loaded: LoadedSpec, data_root: str | os.PathLike, *, rerun: list[str
             on_block: Callable[[int, int], None] | None = None,
             built: Built | None = None) -> RunOutcome:
     spec = loaded.spec
-    built = built or build(loaded)
-    store.prepare_data_root(data_root)
-
     targets_spec = list(spec.outputs.rerun) + list(rerun or [])
-    stream_mod = None
+    viewer = None
     if targets_spec:
-        from . import stream_worker as stream_mod  # rerun is imported in its child process only
-    run_id, run_dir = store.new_run_dir(data_root, spec.name)
-    targets = []
-    if stream_mod is not None:
-        try:
-            targets = stream_mod.parse_rerun_targets(targets_spec, run_dir)
-            stream_mod.preflight(targets)
-        except BaseException:
+        from . import stream_worker  # rerun is imported in its child process only
+        # bad values and unreachable viewers are errors before anything starts
+        stream_worker.preflight(stream_worker.parse_rerun_targets(targets_spec, Path(data_root) / "runs" / "new"))
+        viewer = stream_worker.ProcessRerunSink([])
+        viewer.start()  # its `import rerun` overlaps the build below and the loop
+    run_dir = None
+    try:
+        built = built or build(loaded)
+        store.prepare_data_root(data_root)
+        run_id, run_dir = store.new_run_dir(data_root, spec.name)
+        if viewer is not None:
+            viewer.targets = stream_worker.parse_rerun_targets(targets_spec, run_dir)
+    except BaseException:
+        if viewer is not None:
+            viewer.discard()
+        if run_dir is not None:
             _remove_empty(run_dir)
-            raise
+        raise
 
     resolved = loaded.resolved_yaml()
     atomic_write_text(run_dir / store.SPEC, resolved)
@@ -106,8 +111,7 @@ def execute(loaded: LoadedSpec, data_root: str | os.PathLike, *, rerun: list[str
     parquet = store.ParquetSink(run_dir, flush_interval_s=spec.outputs.flush_interval_s, on_flush=heartbeat)
     parquet.open(run_id, built.channels, meta)
     sinks: list[Any] = [parquet]
-    if targets:
-        viewer = stream_mod.ProcessRerunSink(targets)
+    if viewer is not None:
         viewer.open(run_id, built.channels, meta)
         sinks.append(viewer)
     attach = getattr(built.controller, "attach_viewer", None)

@@ -132,6 +132,25 @@ class ProcessRerunSink:
 
     # -- the Sink protocol --------------------------------------------------------------------
 
+    def start(self) -> bool:
+        """Start the child process now (it imports rerun at once, so starting it before the run
+        is built hides that cost); ``open`` starts it if this was not called. Never raises:
+        returns False, with a problem recorded, if the child cannot start."""
+        if self._proc is not None:
+            return True
+        try:
+            self._proc, self._sock = _start_child()
+        except Exception as exc:  # noqa: BLE001 - soft: the run goes on without a viewer
+            self._problem(f"cannot start the streaming process ({type(exc).__name__}: {exc}); "
+                          "nothing was streamed, the run goes on")
+            return False
+        return True
+
+    def discard(self) -> None:
+        """Stop a started child that will not be used (the run did not start)."""
+        if self._proc is not None:
+            self._stop_child()
+
     def open(self, run_id: str, channels: Sequence[Channel], meta: Mapping[str, object]) -> None:
         """Start the child process (it imports rerun while the loop runs) and queue ``open``.
         Never raises: a child that cannot start is a problem and the sink does nothing more."""
@@ -143,11 +162,7 @@ class ProcessRerunSink:
         options = dict(loop_period_s=self.loop_period_s, flush_interval_s=self.flush_interval_s,
                        probe_interval_s=self.probe_interval_s, probe_timeout_s=self.probe_timeout_s,
                        close_timeout_s=self.close_timeout_s, application_id=self.application_id)
-        try:
-            self._proc, self._sock = _start_child()
-        except Exception as exc:  # noqa: BLE001 - soft: the run goes on without a viewer
-            self._problem(f"cannot start the streaming process ({type(exc).__name__}: {exc}); "
-                          "nothing was streamed, the run goes on")
+        if self._proc is None and not self.start():
             return
         self._put(("init", list(self.targets), options), rows=0, droppable=False)
         self._put(("open", run_id, list(channels), dict(meta)), rows=0, droppable=False)
@@ -410,6 +425,10 @@ def _child_main(fd: int) -> None:
         pass
     if "pandas" not in sys.modules:
         sys.meta_path.insert(0, _NoPandas())
+    try:  # at once: the parent is still building its run while this import runs
+        import rerun  # noqa: F401
+    except Exception:  # noqa: BLE001 - reported when the sink is made at "init"
+        pass
     sock = socket.socket(fileno=fd)
     sock.setblocking(True)
     replay = _Replay()
