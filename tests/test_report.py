@@ -84,6 +84,9 @@ def test_writes_the_four_kinds_of_output(small):
     for p in pngs:
         assert p.read_bytes().startswith(PNG_MAGIC)
     assert not list(out.glob(".*.tmp"))  # atomic writes leave no temporaries
+    html = (out / "report.html").read_text()
+    ids = re.findall(r'<figure id="([^"]+)"', html)
+    assert len(ids) == len(set(ids)) == len(pngs)  # one file per figure, no name shared
 
 
 def test_sinusoid_table_recomputed_from_parquet_with_thesis_values(small):
@@ -316,7 +319,7 @@ def test_adaptive_runs_identification_weights_and_coefficients(small, tmp_path):
     names = {p.name for p in out.glob("*.png")}
     assert f"kp_weights_{kp.name[-6:]}.png" in names
     assert {f"glomap_c_{gm.name[-6:]}.png", f"glomap_rate_c_{gm.name[-6:]}.png"} <= names
-    assert "identification_error.png" in names
+    assert "model_error.png" in names
 
 
 def test_kp_theta_from_weights_columns_and_model_file():

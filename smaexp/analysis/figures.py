@@ -241,7 +241,7 @@ def report_figures(runs: Sequence[RunData], skip_for) -> list[Figure]:
                            hysteresis_loop(groups)))
     ident = [r for r in runs if "model_error" in r.signals]
     if ident:
-        figs.append(Figure("identification_error.png", "Identification error (Fig. 28)",
+        figs.append(Figure("model_error.png", "Identification error (Fig. 28)",
                            "The adaptive inverse model's identification error over time.",
                            identification_error(ident)))
     for r in runs:

@@ -120,7 +120,7 @@ class MetricsWindow:
         return self.step_skip_s if test == "step" else self.skip_s
 
     def describe(self) -> str:
-        return (f"sinusoid runs: samples from t = {fmt(self.skip_s)} s on (the first "
+        return (f"sinusoid and identification runs: samples from t = {fmt(self.skip_s)} s on (the first "
                 f"{fmt(self.skip_s)} s skipped); step runs: from t = {fmt(self.step_skip_s)} s on; "
                 f"settling band {fmt(100 * self.band)} % of the step; steady-state error = mean "
                 f"of reference minus response over the last {fmt(100 * self.tail)} % of each step")
@@ -708,6 +708,14 @@ def _comparison(rep_rows, sine_runs, step_runs) -> list[str]:
             if cs is not None:
                 txt += f", mean cooling settling time {fmt(cs)} s (thesis: cooling 'around over 4 s')"
             out.append(txt + ".")
+    ov = [(r.label, _value(rep_rows, r.run_id, "heating_overshoot_pct")) for r in step_runs]
+    ov = [(lab, v) for lab, v in ov if v is not None]
+    if len(ov) >= 2:
+        best = min(v for _, v in ov)
+        who = [lab for lab, v in ov if v == best]
+        out.append(f"Smallest maximum heating-step overshoot: {', '.join(who)} ({fmt(best)} %); the thesis "
+                   f"found the KP model's smallest. A response that never reaches its target has no "
+                   f"overshoot, so read this beside the rise times and steady-state errors.")
     out.append(
         "Why the numbers differ: our plant is a simulated wire (a heat balance, eqs (30)-(33), and a "
         "phase-transformation hysteresis model with its own transformation temperatures, load and "
