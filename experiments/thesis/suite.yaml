@@ -15,9 +15,11 @@ runs:
   - {spec: sine_pi.yaml, label: PI}
   - {spec: sine_kp.yaml, label: KP model}
   - {spec: sine_glomap.yaml, label: O.P. network}
+  - {spec: sine_glomap.yaml, label: O.P. network adapting (gain 10 I), set: [controller.gain=10.0]}
   - {spec: step_pi.yaml, label: PI}
   - {spec: step_kp.yaml, label: KP model}
   - {spec: step_glomap.yaml, label: O.P. network}
+  - {spec: step_glomap.yaml, label: O.P. network adapting (gain 10 I), set: [controller.gain=10.0]}
   - {spec: ident_kp.yaml, label: KP identification (VI-A)}
   - {spec: fixed_kp.yaml, label: KP fixed after 123 s (VI-A)}
   - {spec: ident_kp_eq29.yaml, label: KP identification (eq. 29 bounds)}
