@@ -215,11 +215,14 @@ def test_second_report_runs_nothing_new(small, capsys):
     doc = json.loads((out2 / "metrics.json").read_text())
     assert {r["source"] for r in doc["runs"]} == {"reused"}
     assert "0 new" in capsys.readouterr().out
-    # a different override is a different spec hash: it must not reuse
-    spec_hash = R.content_hash
-    a = (Path(doc["runs"][0]["path"]) / "spec.yaml").read_text()
-    assert spec_hash(a) == spec_hash("# another header\n" + "\n".join(a.splitlines()[1:]))
-    assert spec_hash(a) != spec_hash(a.replace("seed: 1", "seed: 2"))
+    # the hash is of the spec's content, not of where the spec file lies
+    from smaexp.run.provenance import spec_hash
+    from smaexp.spec import load_spec, loads_spec
+    spec_file = THESIS / "sine_pi.yaml"
+    here = load_spec(spec_file)
+    moved = loads_spec(spec_file.read_text(), "elsewhere/sine_pi.yaml", path=Path("/elsewhere/sine_pi.yaml"))
+    assert spec_hash(here) == spec_hash(moved)
+    assert spec_hash(here) != spec_hash(load_spec(spec_file, ["seed=2"]))
 
 
 def test_other_overrides_or_fresh_run_again(small, tmp_path):

@@ -11,6 +11,7 @@ from smaexp.cli import main
 from smaexp.run import store
 from smaexp.run.session import execute
 from smaexp.spec import load_spec
+from tests.conftest import SMALL_SPEC as REPO_SPEC
 
 
 def run(spec_path, data_root, overrides=()):
@@ -113,3 +114,17 @@ def test_unwritable_data_folder_is_a_clear_error(small_spec, tmp_path, capsys):
     code = main(["run", str(small_spec), "--data", str(blocker), "--quiet"])
     err = capsys.readouterr().err
     assert code == 2 and "data folder is not writable" in err
+
+
+def test_spec_hash_covers_referenced_files_not_the_spec_path(tmp_path):
+    from smaexp.run.provenance import spec_hash
+    from smaexp.spec import loads_spec
+    (tmp_path / "ref.csv").write_text("t,value\n0,2\n1,4\n")
+    text = REPO_SPEC.replace("{kind: sine, offset: 8.0, amplitude: 2.0, frequency_hz: 0.5}",
+                             "{kind: table, file: ref.csv}")
+    a = loads_spec(text, str(tmp_path / "a.yaml"), path=tmp_path / "a.yaml")
+    b = loads_spec(text, str(tmp_path / "b.yaml"), path=tmp_path / "b.yaml")
+    before = spec_hash(a)
+    assert spec_hash(b) == before  # the spec file's own path does not count
+    (tmp_path / "ref.csv").write_text("t,value\n0,2\n1,6\n")
+    assert spec_hash(a) != before  # the table's content does

@@ -36,7 +36,6 @@ A spec file may be given instead of a suite (a one-entry suite with the default 
 from __future__ import annotations
 
 import csv
-import hashlib
 import io
 import json
 import math
@@ -53,7 +52,7 @@ from . import metrics as M
 
 __all__ = [
     "THESIS_TABLE4_CM", "THESIS_STEP", "COLUMNS", "MetricsWindow", "SuiteEntry", "Suite",
-    "RunRef", "RunData", "Table", "Report", "load_suite", "content_hash", "find_matching_run",
+    "RunRef", "RunData", "Table", "Report", "load_suite", "find_matching_run",
     "resolve_runs", "load_run", "controller_label", "test_kind", "run_metrics",
     "compute_report", "render_markdown", "metric_rows_csv", "metric_rows_json",
     "kp_theta", "glomap_trajectory", "fmt",
@@ -228,14 +227,6 @@ def load_suite(path: str | os.PathLike) -> Suite:
 
 # ------------------------------------------------------------------------------------ runs
 
-def content_hash(resolved_yaml: str) -> str:
-    """sha256 of a resolved spec without its ``#`` header lines (which name the spec file and
-    the overrides): two runs of the same resolved spec match even if the spec was given by
-    another path. The run's ``spec_hash`` (meta.json) includes the header."""
-    body = "\n".join(line for line in resolved_yaml.splitlines() if not line.startswith("#"))
-    return "sha256:" + hashlib.sha256(body.encode("utf-8")).hexdigest()
-
-
 @dataclass
 class RunRef:
     """One run behind the report: where it is and how it got there (``ran``, ``reused``, ``given``)."""
@@ -246,9 +237,9 @@ class RunRef:
     label: str | None = None
 
 
-def find_matching_run(data_root: str | os.PathLike, spec_hash: str, body_hash: str, seed: int) -> Path | None:
-    """The latest completed run with this seed whose spec hash matches (meta ``spec_hash``
-    equal, or the stored ``spec.yaml`` has the same :func:`content_hash`)."""
+def find_matching_run(data_root: str | os.PathLike, spec_hash: str, seed: int) -> Path | None:
+    """The latest completed run with this seed and spec hash (:func:`smaexp.run.provenance.spec_hash`:
+    the resolved spec and the contents of the files it names)."""
     from ..run import store
 
     best = None
@@ -256,15 +247,7 @@ def find_matching_run(data_root: str | os.PathLike, spec_hash: str, body_hash: s
         if meta.get("status") != "completed" or meta.get("seed") != seed:
             continue
         d = Path(meta["path"])
-        if not (d / store.SIGNALS).exists():
-            continue
-        same = meta.get("spec_hash") == spec_hash
-        if not same:
-            try:
-                same = content_hash((d / store.SPEC).read_text(encoding="utf-8")) == body_hash
-            except OSError:
-                same = False
-        if same:
+        if meta.get("spec_hash") == spec_hash and (d / store.SIGNALS).exists():
             best = d  # list_runs is oldest first: keep the latest
     return best
 
@@ -295,9 +278,8 @@ def resolve_runs(items: Sequence[str], data_root: str | os.PathLike, *, override
             first_suite = first_suite or suite
             for entry in suite.entries:
                 loaded = load_spec(entry.spec, list(entry.overrides) + list(overrides))
-                resolved = loaded.resolved_yaml()
                 found = None if fresh else find_matching_run(
-                    data_root, provenance.spec_hash(resolved), content_hash(resolved), loaded.spec.seed)
+                    data_root, provenance.spec_hash(loaded), loaded.spec.seed)
                 if found is not None:
                     refs.append(RunRef(found.name, found, "reused", entry.label))
                     tell("reused", loaded.spec.name, found.name)

@@ -15,9 +15,42 @@ from pathlib import Path
 PACKAGES = ("smaexp", "numpy", "pandas", "pyarrow", "pydantic", "numba", "scipy", "rerun-sdk", "typer")
 
 
-def spec_hash(resolved_yaml: str) -> str:
-    """sha256 of the resolved spec text (after overrides and defaults)."""
-    return "sha256:" + hashlib.sha256(resolved_yaml.encode("utf-8")).hexdigest()
+FILE_KEYS = ("file", "model_file")
+
+
+def referenced_files(loaded) -> dict[str, str]:
+    """``{path as written: sha256}`` of every file a spec names (``file:``, ``model_file:``
+    keys at any depth; relative to the spec's folder). Missing files are left out (the build
+    has already said so)."""
+    out: dict[str, str] = {}
+
+    def walk(node):
+        if isinstance(node, dict):
+            for k, v in node.items():
+                if k in FILE_KEYS and isinstance(v, str):
+                    p = Path(v).expanduser()
+                    p = p if p.is_absolute() else loaded.base_dir / p
+                    if p.is_file():
+                        out[v] = "sha256:" + hashlib.sha256(p.read_bytes()).hexdigest()
+                else:
+                    walk(v)
+        elif isinstance(node, list):
+            for v in node:
+                walk(v)
+
+    walk(loaded.spec.model_dump(mode="json"))
+    return out
+
+
+def spec_hash(loaded) -> str:
+    """sha256 of what decides a run: the resolved spec (defaults filled, overrides applied; not
+    where the spec file lies) and the contents of the files it names (model files, tables).
+    Two runs with the same hash and seed ran the same experiment (with the same code version,
+    which ``git`` in the meta records separately)."""
+    h = hashlib.sha256(loaded.resolved_body().encode("utf-8"))
+    for name, digest in sorted(referenced_files(loaded).items()):
+        h.update(f"\n{name}={digest}".encode("utf-8"))
+    return "sha256:" + h.hexdigest()
 
 
 @lru_cache(maxsize=1)

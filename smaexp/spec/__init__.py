@@ -49,13 +49,17 @@ class LoadedSpec:
         """A SpecError located at the key ``path`` of this spec."""
         return SpecError(message, file=self.filename, line=self.line_of(path), key=format_path(path))
 
+    def resolved_body(self) -> str:
+        """The spec with every default filled in and overrides applied, as YAML."""
+        return yaml.safe_dump(self.spec.model_dump(mode="json"), sort_keys=False, allow_unicode=True)
+
     def resolved_yaml(self) -> str:
-        """The spec with every default filled in, as stored beside the run."""
-        data = self.spec.model_dump(mode="json")
+        """:meth:`resolved_body` under a comment naming the spec file and the overrides: what is
+        stored beside the run."""
         head = f"# resolved from {self.filename}"
         if self.overrides:
             head += "\n# overrides: " + " ".join(self.overrides)
-        return head + "\n" + yaml.safe_dump(data, sort_keys=False, allow_unicode=True)
+        return head + "\n" + self.resolved_body()
 
 
 def loads_spec(text: str, filename: str = "<spec>", overrides: list[str] | None = None,
