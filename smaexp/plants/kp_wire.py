@@ -22,18 +22,13 @@ import math
 import numpy as np
 
 from ..models.kp import KPModel
-from ..protocols import Channel
+from .sma import CHANNELS as SMA_CHANNELS
 from .sensors import LVDT, THERMOCOUPLE, NoisySensor, SensorParams
 from .thermal import ThermalParams, WireParams, WireThermal
 from .transformation import TransformationParams
 
-CHANNELS = (
-    Channel("displacement", "mm", "measurement", "LVDT reading of the load, up positive"),
-    Channel("temperature", "degC", "measurement", "thermocouple reading of the wire temperature"),
-    Channel("displacement_true", "mm", "truth", "noise-free displacement (KP model output)"),
-    Channel("temperature_true", "degC", "truth", "wire temperature"),
-    Channel("current", "A", "truth", "current through the wire, V / R"),
-)
+#: the simulated wire's channels less the martensite fraction, which a KP model does not have
+CHANNELS = tuple(c for c in SMA_CHANNELS if c.name != "martensite_fraction")
 
 
 def transformation_weights(K: int, input_range: tuple[float, float],
