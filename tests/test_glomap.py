@@ -78,9 +78,9 @@ def test_general_features_use_each_nodes_local_coordinate():
     np.testing.assert_allclose(m.features(X)[0], expect, atol=1e-15)
 
 
-@pytest.mark.parametrize("thesis", [False, True])
-def test_constant_coefficients_give_constant_output(thesis):
-    m = GloMapModel(n_elements=3, degree=3, input_range=(-2.0, 5.0), thesis_form=thesis)
+@pytest.mark.parametrize("thesis, n_el", [(False, 3), (True, 1)])
+def test_constant_coefficients_give_constant_output(thesis, n_el):
+    m = GloMapModel(n_elements=n_el, degree=3, input_range=(-2.0, 5.0), thesis_form=thesis)
     c = np.zeros(m.n_coef)
     c[:: 4] = 2.5  # phi_0 coefficient of every node
     m.set_weights(c)
@@ -188,3 +188,9 @@ def test_online_and_offline_fit_and_errors():
         GloMapModel().partial_fit(0.1, 1.0, 0.01, gain=np.eye(3))
     with pytest.raises(SpecError):
         GloMapModel(coef_init=[1.0, 2.0]).predict([0.0])
+
+
+def test_thesis_form_is_single_element_only():
+    from smaexp.errors import SpecError
+    with pytest.raises(SpecError, match="single-element"):
+        GloMapModel(n_elements=2, degree=3, thesis_form=True).predict(np.array([0.3]))

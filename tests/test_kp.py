@@ -274,6 +274,32 @@ def test_adapt_equals_partial_fit_loop_and_records_history():
     assert math.isnan(e[17])
 
 
+def _assert_within(th, lower, upper, K):
+    assert np.all(np.isfinite(th))
+    if lower is None:
+        return
+    iu = np.triu_indices(K)
+    assert np.all(th[iu] >= np.broadcast_to(lower, (K, K))[iu])
+    assert np.all(th[iu] <= np.broadcast_to(upper, (K, K))[iu])
+
+
+@pytest.mark.parametrize("init, rule", [("eq28", "nonnegative"), (None, "eq29")])
+def test_adapt_equals_partial_fit_loop_from_weights_outside_the_bounds(init, rule):
+    """Initial weights outside the bounds (eq. 28 under theta >= 0; zeros under eq. 29's
+    off-diagonal <= -0.01) are projected first on both paths, and the paths agree."""
+    rng = np.random.default_rng(11)
+    u = np.cumsum(rng.normal(0, 0.05, 400)) % 1.0
+    y = 3 * u + rng.normal(0, 0.01, 400)
+    lo, hi = kp_bounds(7, rule)
+    a = KPModel(K=7, theta_init=init)
+    b = KPModel(K=7, theta_init=init)
+    for x, t in zip(u, y):
+        a.partial_fit(x, t, 1e-2, 5.0, lo, hi)
+    b.adapt(u, y, 1e-2, 5.0, lo, hi)
+    np.testing.assert_allclose(a.theta_, b.theta_, rtol=0, atol=1e-12)
+    _assert_within(b.theta_, lo, hi, 7)
+
+
 @settings(max_examples=60, deadline=None)
 @given(st.lists(st.tuples(st.floats(-1e6, 1e6), st.floats(-1e9, 1e9)), min_size=1, max_size=60),
        st.floats(1e-4, 1.0), st.floats(0.0, 1e3), st.sampled_from(["eq29", "nonnegative", "box",
@@ -290,6 +316,7 @@ def test_adaptive_weights_stay_finite_and_within_bounds(samples, dt, gamma, rule
     u = np.array([s[0] for s in samples])
     y = np.array([s[1] for s in samples])
     m.adapt(u, y, dt, gamma, lower, upper)
+    _assert_within(m.theta_, lower, upper, K)  # right after adapt, before partial_fit projects
     for x, t in samples[:10]:
         m.partial_fit(x, t, dt, gamma, lower, upper)
     th = m.theta_

@@ -204,7 +204,10 @@ def kp_adapt_step(kappa, theta, s, inv_a, state, u, y, dt_gamma, lower, upper):
 def kp_adapt(kappa, theta, s, inv_a, state, u, y, dt_gamma, lower, upper, errors,
              record_every, history):
     """The adaptive law over a trajectory; a-priori errors into ``errors``; if
-    ``record_every > 0`` the weights after every ``record_every``-th sample into ``history``."""
+    ``record_every > 0`` the weights after every ``record_every``-th sample into ``history``.
+    The weights are projected onto their bounds first, as :func:`kp_adapt_step` does, so that
+    :func:`_kp_adapt_one` may leave the weights of zero kappa untouched."""
+    _project(theta, lower, upper)
     rv = np.empty(s.shape[0])
     h = 0
     for n in range(u.shape[0]):

@@ -123,7 +123,8 @@ class GloMapModel:
         ``(x_min, x_max)``, x_min < x_max, input unit; inputs outside are clipped to it.
     thesis_form : bool
         False (default): general GLO-MAP, each node's polynomial in its own local coordinate.
-        True: eq. (37), both nodes' polynomials at the left node's local x.
+        True: eq. (37), both nodes' polynomials at the left node's local x; single element
+        only (with more, the output would jump at the inner nodes).
     coef_init : None or array
         Initial coefficients (length ``(n_elements + 1) (degree + 1)``) used when the model
         first adapts without a fit; None = zeros.
@@ -159,6 +160,11 @@ class GloMapModel:
         ne = self.n_elements
         if isinstance(ne, bool) or not isinstance(ne, (int, np.integer)) or ne < 1:
             raise SpecError(f"n_elements must be an integer >= 1, got {ne!r}", key="n_elements")
+        if self.thesis_form and ne > 1:
+            # eq. (37) evaluates both nodes' polynomials at the left node's local x: with more
+            # than one element the network would jump at every inner node
+            raise SpecError(f"thesis_form (eq. 37) is the single-element network; got n_elements={ne} "
+                            "(use the general form for several elements)", key="thesis_form")
         self.basis_ = np.ascontiguousarray(glomap_basis(self.degree))
         try:
             lo, hi = (float(v) for v in self.input_range)
