@@ -58,6 +58,8 @@ def test_signal_aborts_cleanly_and_keeps_every_row(tmp_path, data_root, sig):
     started = meta["loop"]["wall_s"]
     assert abs(df["t"].iloc[-1] - started * PACE) <= FLUSH_S * PACE
     assert df["voltage"].notna().all()
+    assert df["voltage"].iloc[-1] == 0.0  # the step the signal landed on commands 0 V
+    assert proc.returncode == 128 + sig.value
 
 
 def test_sigkill_leaves_readable_parts_and_incomplete_listing(tmp_path, data_root):
@@ -99,3 +101,8 @@ def test_second_ctrl_c_skips_cleanup_but_dataset_stays_readable(tmp_path, data_r
     assert meta["status"] == "aborted" and "SIGINT" in meta["reason"]
     df = store.load_signals(run_dir)
     assert len(df) > 0 and np.allclose(np.diff(df["t"].to_numpy()), 0.001)
+    if (run_dir / "signals.parts").is_dir():  # cleanup was skipped: repair merges, status stays
+        from smaexp.cli import main
+        assert main(["runs", "--data", str(data_root), "--repair"]) == 0
+        assert store.load_signals(run_dir).equals(df)
+        assert json.loads((run_dir / "meta.json").read_text())["status"] == "aborted"

@@ -26,8 +26,8 @@ def _kp(seed=0, K=7):
 
 def _glo(seed=0):
     rng = np.random.default_rng(seed)
-    return GloMapModel(n_elements=3, degree=4, input_range=(-2.0, 15.0),
-                       thesis_form=True).set_weights(rng.normal(0, 1, 20) / 3.0)
+    return GloMapModel(n_elements=1, degree=4, input_range=(-2.0, 15.0),
+                       thesis_form=True).set_weights(rng.normal(0, 1, 10) / 3.0)
 
 
 def test_kp_round_trip_is_bit_identical(tmp_path):

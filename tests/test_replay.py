@@ -141,7 +141,7 @@ def _loaded(dt, n_steps, base_dir):
 
 def test_section_validation():
     ok = ReplayPlantSection.model_validate({"kind": "replay", "run": "abc", "resample": "hold"})
-    assert ok.data == "data"
+    assert ok.data is None  # the run's own --data
     for bad in ({"kind": "replay", "resample": "exact"},
                 {"kind": "replay", "run": "a", "file": "b.csv", "resample": "exact"},
                 {"kind": "replay", "run": "a"},
@@ -262,3 +262,19 @@ def test_a_simulated_run_replays_at_a_coarser_step(tmp_path, capsys):
     assert main(["validate", str(spec)]) == 2
     err = capsys.readouterr().err
     assert "plant.resample" in err and "is 0.01 s" in err
+
+
+def test_replay_finds_its_run_in_the_runs_data_root(tmp_path, capsys):
+    """No `data:` in the spec: the run named is looked up under `smaexp run --data`."""
+    from smaexp.cli import main
+    data = tmp_path / "elsewhere"
+    src = tmp_path / "src.yaml"
+    src.write_text("name: src\nduration: 1.0\ndt: 0.01\nreference: {kind: constant, value: 1.0}\n"
+                   "plant: {kind: simulated_wire}\ncontroller: {kind: open_loop_voltage}\n")
+    assert main(["run", str(src), "--data", str(data), "-q"]) == 0
+    capsys.readouterr()
+    rp = tmp_path / "rp.yaml"
+    rp.write_text("name: rp\nduration: 0.5\ndt: 0.01\nreference: {kind: constant, value: 1.0}\n"
+                  "plant: {kind: replay, run: src, resample: exact}\ncontroller: {kind: open_loop_voltage}\n"
+                  "safety: {stuck_s: null}\n")
+    assert main(["run", str(rp), "--data", str(data), "-q"]) == 0, capsys.readouterr().err

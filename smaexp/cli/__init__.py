@@ -1,4 +1,9 @@
-"""The ``smaexp`` command line: thin; parse, call, print. One module per command group."""
+"""The ``smaexp`` command line: thin; parse, call, print. One module per command group.
+
+Exit codes: 0 done; 1 a run failed (a component raised, the disk filled) or another error the
+system caused; 2 a user error (spec, data file, model file, command line: one line each);
+3 a run aborted by a safety trip; 128 + N a run interrupted by signal N (130 Ctrl-C, 143 SIGTERM).
+"""
 
 from __future__ import annotations
 
@@ -6,6 +11,7 @@ import typer
 
 from ..errors import SmaexpError
 from . import data as _data
+from . import report as _report
 from . import runs as _runs
 from . import view as _view
 
@@ -13,10 +19,25 @@ app = typer.Typer(name="smaexp", no_args_is_help=True, add_completion=False,
                   help="Run, record, model and compare control experiments on SMA wire actuators.",
                   pretty_exceptions_enable=False)
 
+
+
+def _version(value: bool) -> None:
+    if value:
+        from .. import __version__
+        typer.echo(f"smaexp {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _root(version: bool = typer.Option(False, "--version", callback=_version, is_eager=True,
+                                       help="print the version and exit")) -> None:
+    """Run, record, model and compare control experiments on SMA wire actuators."""
+
+
 _runs.register(app)
 _data.register(app)
 _view.register(app)
-from . import report as _report; _report.register(app)  # noqa: E402,E702 - report
+_report.register(app)
 
 
 def _print_error(err: SmaexpError) -> None:
@@ -26,27 +47,24 @@ def _print_error(err: SmaexpError) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Console entry point: user errors become one line each and exit code 2."""
+    """Console entry point; returns the exit code (see the module docstring).
+
+    The command line is parsed in click's standalone mode, so usage errors print click's
+    usage message and exit 2; what a command raises comes here.
+    """
     try:
-        app(args=argv, prog_name="smaexp", standalone_mode=False)
+        app(args=argv, prog_name="smaexp", standalone_mode=True)
+    except SystemExit as e:
+        code = e.code
+        return code if isinstance(code, int) else (0 if code is None else 1)
     except SmaexpError as err:
         _print_error(err)
         return 2
     except KeyboardInterrupt:
         typer.echo("interrupted", err=True)
         return 130
-    except (typer.Exit, SystemExit) as e:
-        code = getattr(e, "exit_code", None)
-        if code is None:
-            code = getattr(e, "code", 0)
-        return code or 0
-    except Exception as e:  # click usage errors
-        import click
-        if isinstance(e, click.exceptions.ClickException):
-            e.show()
-            return e.exit_code
-        if isinstance(e, click.exceptions.Abort):
-            typer.echo("aborted", err=True)
-            return 130
-        raise
+    except OSError as err:  # the system's doing (disk full, I/O error): one line, not a traceback
+        where = f" ({err.filename})" if getattr(err, "filename", None) else ""
+        typer.echo(f"error: {err.strerror or err}{where}", err=True)
+        return 1
     return 0

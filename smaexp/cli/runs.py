@@ -47,6 +47,14 @@ class Progress:
             sys.stderr.flush()
 
 
+def _signal_number(name: str) -> int:
+    import signal
+    try:
+        return int(signal.Signals[name])
+    except KeyError:
+        return int(signal.SIGINT)
+
+
 def _fmt_metric(v) -> str:
     return f"{v:.4g}" if isinstance(v, float) else str(v)
 
@@ -67,11 +75,18 @@ def register(app: typer.Typer) -> None:
         progress = Progress(enabled=not quiet and sys.stderr.isatty(), duration_s=loaded.spec.duration)
         try:
             out = execute(loaded, data, rerun=rerun or [], on_block=progress)
+        except KeyboardInterrupt:  # before the run started: nothing was recorded
+            progress.done()
+            typer.echo("interrupted before the run started; nothing recorded", err=True)
+            raise typer.Exit(130)
         finally:
             progress.done()
         m = out.meta
         typer.echo(f"run      {out.run_id}  ({m['status']}{': ' + m['reason'] if m.get('reason') else ''})")
-        typer.echo(f"dataset  {out.run_dir / 'signals.parquet'}  ({m['n_samples']} samples)")
+        dataset = out.run_dir / "signals.parquet"
+        if not dataset.exists():
+            dataset = out.run_dir / "signals.parts"
+        typer.echo(f"dataset  {dataset}  ({m['n_samples']} samples)")
         loop = m.get("loop") or {}
         if loop.get("real_time_factor"):
             typer.echo(f"loop     {loop['wall_s']:.3f} s wall, {loop['real_time_factor']:.0f}x real time")
@@ -85,23 +100,52 @@ def register(app: typer.Typer) -> None:
                 typer.echo(f"warning: streaming: {p}", err=True)
         if m["status"] == "failed":
             raise typer.Exit(1)
+        if m.get("interrupt"):
+            raise typer.Exit(128 + _signal_number(m["interrupt"]))
         if m["status"] == "aborted":
             raise typer.Exit(3)
 
     @app.command()
-    def validate(specs: Annotated[list[Path], typer.Argument(help="spec files")],
-                 set_: SetOpt = None) -> None:
-        """Check specs without running them (all problems, one line each)."""
+    def validate(specs: Annotated[list[Path], typer.Argument(help="spec files or suite files")],
+                 set_: SetOpt = None,
+                 data: DataOpt = Path("data")) -> None:
+        """Check specs without running them (all problems, one line each).
+
+        A suite file (a mapping with `runs:`, as `smaexp report` takes) is checked with every
+        spec it names, each with the suite's overrides."""
+        from ..analysis.report import load_suite
         from ..build import build
         from ..spec import load_spec
+        from ..spec.yamlfile import parse_yaml, read_spec_text
 
         bad: list[SmaexpError] = []
-        for s in specs:
+
+        def check(path: Path, overrides: list[str], shown: str) -> None:
             try:
-                build(load_spec(s, set_ or []))
-                typer.echo(f"ok       {s}")
+                loaded = load_spec(path, overrides)
+                loaded.data_root = data
+                build(loaded)
+                typer.echo(f"ok       {shown}")
             except SmaexpError as err:
                 bad.append(err)
+
+        for s in specs:
+            try:
+                raw, _ = parse_yaml(read_spec_text(s), str(s))
+            except SmaexpError as err:
+                bad.append(err)
+                continue
+            if isinstance(raw, dict) and "runs" in raw and "duration" not in raw:
+                try:
+                    suite = load_suite(s)
+                except SmaexpError as err:
+                    bad.append(err)
+                    continue
+                for e in suite.entries:
+                    check(e.spec, list(e.overrides) + list(set_ or []),
+                          f"{e.spec}" + (f" (suite {s}: {' '.join(e.overrides)})" if e.overrides else f" (suite {s})"))
+            else:
+                check(s, list(set_ or []), str(s))
         if bad:
             raise SpecError(problems=[p for e in bad for p in (e.problems if isinstance(e, SpecError) and e.problems else [e])])
 
@@ -116,7 +160,7 @@ def register(app: typer.Typer) -> None:
 
         if repair:
             for r in list_runs(data):
-                if r["status"] == "incomplete" and not (Path(r["path"]) / store.SIGNALS).exists():
+                if r["status"] in ("incomplete", "aborted", "failed") and (Path(r["path"]) / store.PARTS).is_dir():
                     m = store.repair(Path(r["path"]))
                     typer.echo(f"repaired {r['run_id']}: {m['n_samples']} samples", err=True)
         rows = list_runs(data)

@@ -148,14 +148,17 @@ def run_loop(*, reference: np.ndarray, dt: float, plant: Plant, controller: Cont
                 if v != cmd["voltage"]:
                     cmd = dict(cmd)
                     cmd["voltage"] = v
+            if stop.signal is not None:  # interrupted: this step commands 0 V, then the run ends
+                cmd = dict(cmd)
+                cmd["voltage"] = 0.0
+                status, reason, interrupt = "aborted", f"interrupted by {stop.signal}", stop.signal
             metas.append(meas)
             cmds.append(cmd)
             k += 1
+            if interrupt is not None:
+                break
             if check is not None and safety.trip is not None:
                 status, reason = "aborted", safety.trip["reason"]
-                break
-            if stop.signal is not None:
-                status, reason, interrupt = "aborted", f"interrupted by {stop.signal}", stop.signal
                 break
             meas = step_p(cmd["voltage"], dt)
             if k - k0 >= block:
@@ -175,12 +178,28 @@ def run_loop(*, reference: np.ndarray, dt: float, plant: Plant, controller: Cont
     except Exception as exc:  # a component failed: the run failed, the data so far is kept
         status, reason = "failed", f"{type(exc).__name__}: {exc}"
     wall = time.perf_counter() - t_start
+    if status != "completed":
+        _drive_zero(step_p, dt)
     if k > k0:
-        emit(time.perf_counter())
+        try:
+            emit(time.perf_counter())
+        except Exception as exc:  # a sink that failed in the loop fails here again: keep the first reason
+            if status == "completed" or reason is None:
+                status, reason = "failed", f"{type(exc).__name__}: {exc}"
     res = LoopResult(status=status, reason=reason, n_steps=k, wall_s=wall,
                      trip=getattr(safety, "trip", None), interrupt=interrupt)
     res._dt = dt
     return res
+
+
+def _drive_zero(step_p, dt: float) -> None:
+    """Apply 0 V once more after a run that did not complete (a trip, an interrupt, a failure):
+    the last recorded command was 0 V (or the run failed) and the plant must get it too; on a
+    live rig this is what switches the heater off. Its measurement is not recorded."""
+    try:
+        step_p(0.0, dt)
+    except Exception:  # noqa: BLE001 - the run is already ending for another reason
+        pass
 
 
 def _emit(sinks, k0, k1, dt, ref, metas, cmds, plant_names, ctrl_names) -> None:

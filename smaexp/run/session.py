@@ -19,7 +19,7 @@ import numpy as np
 from .. import __version__
 from ..analysis import metrics as metrics_mod
 from ..build import Built, build
-from ..errors import SmaexpError
+from ..errors import DataFileError, SmaexpError
 from ..spec import LoadedSpec
 from . import provenance, store
 from .files import atomic_write_text
@@ -50,6 +50,19 @@ def tracking_metrics(table, tracks: str, reference_unit: str, steps: bool = Fals
 def execute(loaded: LoadedSpec, data_root: str | os.PathLike, *, rerun: list[str] | None = None,
             on_block: Callable[[int, int], None] | None = None,
             built: Built | None = None) -> RunOutcome:
+    """Run ``loaded`` and store it under ``data_root``; see the module docstring.
+
+    SIGINT/SIGTERM are caught from the start: before the run folder exists a signal raises
+    ``KeyboardInterrupt`` (nothing is left behind); once it exists, the loop ends at its next
+    step with 0 V and the run is ``aborted``.
+    """
+    loaded.data_root = Path(data_root)
+    flag = StopFlag()
+    with interrupts(flag):
+        return _execute(loaded, data_root, rerun, on_block, built, flag)
+
+
+def _execute(loaded, data_root, rerun, on_block, built, flag: StopFlag) -> RunOutcome:
     spec = loaded.spec
     targets_spec = list(spec.outputs.rerun) + list(rerun or [])
     viewer = None
@@ -63,6 +76,8 @@ def execute(loaded: LoadedSpec, data_root: str | os.PathLike, *, rerun: list[str
     try:
         built = built or build(loaded)
         store.prepare_data_root(data_root)
+        if flag.signal is not None:
+            raise KeyboardInterrupt(flag.signal)
         run_id, run_dir = store.new_run_dir(data_root, spec.name)
         if viewer is not None:
             viewer.targets = stream_worker.parse_rerun_targets(targets_spec, run_dir)
@@ -119,22 +134,32 @@ def execute(loaded: LoadedSpec, data_root: str | os.PathLike, *, rerun: list[str
     if attach is not None and len(sinks) > 1:
         attach(sinks[1])
 
-    flag = StopFlag()
     result: LoopResult | None = None
     try:
-        with interrupts(flag):
-            result = run_loop(reference=built.reference_values, dt=spec.dt, plant=built.plant,
-                              controller=built.controller, safety=built.safety, sinks=sinks,
-                              channels=built.channels, seed=spec.seed, stop=flag, on_block=on_block,
-                              pace=spec.outputs.pace)
-            _close(run_dir, meta, built, sinks, result, skip_compact=flag.count >= 2)
+        result = run_loop(reference=built.reference_values, dt=spec.dt, plant=built.plant,
+                          controller=built.controller, safety=built.safety, sinks=sinks,
+                          channels=built.channels, seed=spec.seed, stop=flag, on_block=on_block,
+                          pace=spec.outputs.pace)
+        _close(run_dir, meta, built, sinks, result, skip_compact=flag.count >= 2)
     except KeyboardInterrupt:
         # a second signal during cleanup: keep what is on disk (parts stay readable), say so
         parquet_rows = parquet.rows_written
         meta.update(status="aborted", end_time=store.now_iso(), n_samples=parquet_rows,
+                    interrupt=(result.interrupt if result else None) or flag.signal,
                     reason=(result.reason if result else "interrupted") + "; cleanup skipped by a second signal")
         store.write_meta(run_dir, meta)
         result = result or LoopResult("aborted", meta["reason"], parquet_rows, 0.0)
+    except OSError as exc:  # the disk filled or failed while closing: say so in the meta if we can
+        reason = f"could not write the run's files ({exc.strerror or exc})"
+        meta.update(status="failed", end_time=store.now_iso(), n_samples=parquet.rows_written,
+                    reason=(result.reason + "; " if result and result.reason else "") + reason)
+        try:
+            store.write_meta(run_dir, meta)
+        except OSError:
+            raise DataFileError(f"{reason}; meta.json could not be updated either, the run stays "
+                                f"'running' until `smaexp runs --repair`", file=str(run_dir)) from None
+        result = LoopResult("failed", meta["reason"], result.n_steps if result else 0,
+                            result.wall_s if result else 0.0)
     return RunOutcome(run_id=run_id, run_dir=run_dir, meta=meta, result=result)
 
 

@@ -257,20 +257,25 @@ def effective_status(meta: Mapping[str, Any]) -> str:
 
 
 def repair(run_dir: Path) -> dict[str, Any]:
-    """Close a run whose process died: merge its parts into ``signals.parquet`` and mark it
-    ``incomplete`` for good, with the number of samples recovered. Returns the new meta."""
+    """Close a run that left its rows in parts: merge them into ``signals.parquet``.
+
+    A run whose process died (``incomplete``) is marked ``incomplete`` for good, with the
+    number of samples recovered; an ``aborted`` or ``failed`` run (a second Ctrl-C, a full disk)
+    keeps its status. Returns the new meta."""
     run_dir = Path(run_dir)
     meta = read_meta(run_dir)
-    if effective_status(meta) != "incomplete":
-        raise SmaexpError(f"run is {effective_status(meta)}, not incomplete: nothing to repair", file=str(run_dir))
-    compact(run_dir, {"smaexp.status": "incomplete"})
+    status = effective_status(meta)
+    if status in ("running", "completed") or not (run_dir / PARTS).is_dir():
+        raise SmaexpError(f"run is {status} with no parts to merge: nothing to repair", file=str(run_dir))
+    compact(run_dir, {"smaexp.status": status})
     try:
         n = read_signals_table(run_dir).num_rows
     except DataFileError:
         n = 0
-    meta.update(status="incomplete", n_samples=n, repaired_time=now_iso(),
-                reason=meta.get("reason") or f"the run's process ended without closing the run "
-                                              f"(killed or crashed); {n} samples recovered")
+    meta.update(status=status, n_samples=n, repaired_time=now_iso())
+    if status == "incomplete" and not meta.get("reason"):
+        meta["reason"] = (f"the run's process ended without closing the run (killed or crashed); "
+                          f"{n} samples recovered")
     write_meta(run_dir, meta)
     return meta
 

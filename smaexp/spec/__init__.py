@@ -30,6 +30,8 @@ class LoadedSpec:
     raw: dict
     lines: dict = field(repr=False)
     overrides: list[str] = field(default_factory=list)
+    #: the data root the run goes to (``--data``); a replay plant finds its run there
+    data_root: Path | None = None
 
     @property
     def base_dir(self) -> Path:

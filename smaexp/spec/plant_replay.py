@@ -5,7 +5,7 @@ Example::
     plant:
       kind: replay
       run: 20240101-120000-hot-wire-1a2b3c   # run id, unique prefix/suffix, or run folder
-      data: data                              # data root that holds runs/ (default "data")
+      data: /lab/data                         # optional: data root that holds runs/
       resample: exact                         # exact | linear | hold (required)
 
 or, a data file imported on the fly (not stored)::
@@ -17,9 +17,8 @@ or, a data file imported on the fly (not stored)::
       units: {t: ms, displacement: m}
       resample: linear
 
-``data`` is relative to the current working folder, like the CLI's ``--data`` default (the
-spec builder does not see the CLI's ``--data``; give ``data:`` or an absolute path when runs
-live elsewhere). ``run:`` may also be a path to a run folder. ``resample`` has no default: how
+``data`` defaults to the data root of the run being made (``smaexp run --data``, default
+``./data``); a relative ``data`` is taken from the current folder. ``run:`` may also be a path to a run folder. ``resample`` has no default: how
 the recording meets the spec's ``dt`` must be said (see :mod:`smaexp.plants.replay`). The
 spec's ``duration`` must fit in the recording. The applied voltage is ignored.
 """
@@ -27,7 +26,7 @@ spec's ``duration`` must fit in the recording. The applied voltage is ignored.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Literal
+from typing import Literal, Optional
 
 from pydantic import Field, model_validator
 
@@ -44,7 +43,8 @@ class ReplayPlantSection(Section):
     kind: Literal["replay"]
     run: str | None = Field(None, description="run id, unique prefix/suffix, or run folder path")
     file: str | None = Field(None, description="CSV/Parquet/.mat recording, relative to the spec's folder")
-    data: str = Field("data", description="data root holding runs/ (for run:), relative to the current folder")
+    data: Optional[str] = Field(None, description="data root holding runs/ (for run:); null = the "
+                                "run's own data root (`smaexp run --data`)")
     column_map: dict[str, str] = Field(default_factory=dict,
                                        description="file: only; canonical column -> column in the file")
     units: dict[str, str] = Field(default_factory=dict,
@@ -76,7 +76,8 @@ class ReplayPlantSection(Section):
     def _read_run(self, loaded, path):
         from ..run import store
 
-        root = Path(self.data).expanduser()
+        root = Path(self.data).expanduser() if self.data is not None else Path(
+            getattr(loaded, "data_root", None) or "data")
         try:
             run_dir = store.find_run(root, self.run)
             table = store.read_signals_table(run_dir)

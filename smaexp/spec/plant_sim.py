@@ -12,7 +12,9 @@ import dataclasses
 import typing
 from typing import Literal, Optional
 
-from pydantic import Field, create_model
+from pydantic import Field, create_model, model_validator
+
+from ..errors import SmaexpError
 
 from ..plants import faults as _faults
 from ..plants import sensors as _sensors
@@ -51,6 +53,15 @@ _FaultBase = mirror(_faults.Fault, "_FaultBase")
 class FaultSection(_FaultBase):
     """One injected fault: ``kind`` at time ``at`` (s), with its parameters."""
     kind: Literal[tuple(_faults.KINDS)]  # type: ignore[valid-type]
+
+    @model_validator(mode="after")
+    def _check_kind_parameters(self):
+        try:  # the fault's own per-kind checks (required and allowed parameters, ranges)
+            _faults.Fault(**{k: v for k, v in self.model_dump().items() if v is not None})
+        except SmaexpError as err:
+            name = (err.key or "").rsplit(".", 1)[-1]
+            raise ValueError(f"{name}: {err.message}" if name and name not in err.message else err.message) from None
+        return self
 
 
 class SimulatedWirePlant(Section):

@@ -40,6 +40,19 @@ class OutputsSection(Section):
     def _one_or_many(cls, v):
         return [v] if isinstance(v, str) else v
 
+    @field_validator("rerun")
+    @classmethod
+    def _known_targets(cls, v):
+        from pathlib import Path
+
+        from ..errors import UsageError
+        from ..run.targets import parse_rerun_targets
+        try:
+            parse_rerun_targets(v, Path("run"))
+        except UsageError as err:
+            raise ValueError(err.message) from None
+        return v
+
 
 class Spec(Section):
     """One experiment: a reference, a plant, a controller, safety limits and outputs."""
