@@ -266,7 +266,9 @@ def _fake_adaptive(src_run: Path, data: Path, kind: str) -> Path:
     dst = data / "runs" / (src_run.name.replace("sine_pi", f"sine_{kind}"))
     shutil.copytree(src_run, dst)
     meta = json.loads((dst / "meta.json").read_text())
-    meta.update(run_id=dst.name, name=f"sine_{kind}", controller=kind)
+    stem = "inverse_kp" if kind == "inverse_kp" else "inverse_glomap"
+    meta.update(run_id=dst.name, name=f"sine_{kind}", controller=kind,
+                artifacts={"weights": "weights.parquet", stem: f"models/{stem}.json"})
     (dst / "meta.json").write_text(json.dumps(meta))
     tab = pq.read_table(dst / "signals.parquet")
     n = tab.num_rows
@@ -382,3 +384,20 @@ def test_thesis_suite_report_recomputes(tmp_path):
         assert _cell(tab, "RMS tracking error (cm), ours", col) == f"{np.sqrt(np.mean(e * e)) / 10:.4g}"
         assert _cell(tab, "Maximum tracking error (cm), ours", col) == f"{np.max(np.abs(e)) / 10:.4g}"
     assert {r["controller"] for r in doc["runs"] if r["test"] == "sinusoid"} >= {"PI", "KP model", "O.P. network"}
+
+
+def test_model_files_the_controller_did_not_make_are_not_reported(small, tmp_path):
+    """`smaexp fit` on a PI run writes into its models/; the report must not draw those as
+    the run's controller weights."""
+    from smaexp.models.files import save_model
+    from smaexp.models.kp import KPModel
+    src = next(p for p in (small["data"] / "runs").iterdir() if "sine_pi" in p.name)
+    dst = tmp_path / "runs" / src.name
+    shutil.copytree(src, dst)
+    (dst / "models").mkdir(exist_ok=True)
+    m = KPModel(K=3, input_range=(0.0, 18.0))
+    m._setup()
+    m.set_weights(np.triu(np.ones((3, 3))))
+    save_model(m, dst / "models" / "kp-displacement-to-temperature-offline.json")
+    run = R.load_run(R.RunRef(dst.name, dst, "given"))
+    assert run.models == {}

@@ -153,3 +153,16 @@ def test_reference_table_from_csv(tmp_path):
 def test_bad_override_syntax(capsys, small_spec):
     code = main(["validate", str(small_spec), "--set", "controller.kp"])
     assert code == 2 and "is not key.path=value" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("argv", [[], ["run"], ["run", "--bogus", "x.yaml"], ["frobnicate"],
+                                  ["report", "--skip", "abc", "x"]])
+def test_usage_errors_exit_2_without_traceback(argv, capsys):
+    assert main(argv) == 2
+    captured = capsys.readouterr()
+    assert "Traceback" not in captured.err + captured.out
+
+
+def test_version(capsys):
+    assert main(["--version"]) == 0
+    assert capsys.readouterr().out.startswith("smaexp ")

@@ -20,7 +20,7 @@ Suite file (YAML)::
     name: thesis                    # report name
     description: ...
     metrics:                        # the metrics window, stated in the report
-      skip_s: 20.0                  # sinusoid runs: drop samples before t0 + skip_s (s)
+      skip_s: 10.0                  # sinusoid runs: drop samples before t0 + skip_s (s)
       step_skip_s: 0.0              # step runs: the same for staircase references (s)
       band: 0.02                    # settling band, fraction of the step size
       tail: 0.2                     # fraction of a step's interval averaged for the SS error
@@ -110,7 +110,7 @@ class MetricsWindow:
     step's interval averaged for the steady-state error ((0, 1]).
     """
 
-    skip_s: float = 20.0
+    skip_s: float = 10.0
     step_skip_s: float = 0.0
     band: float = 0.02
     tail: float = 0.2
@@ -374,8 +374,12 @@ def load_run(ref: RunRef) -> RunData:
         except Exception as exc:  # noqa: BLE001 - any unreadable file: noted, not fatal
             run.problems.append(f"{wpath.name} unreadable ({str(exc).splitlines()[0]})")
     mdir = d / "models"
-    if mdir.is_dir():
-        for f in sorted(mdir.glob("*.json")):
+    # only the models the run's controller made (meta.json artifacts), not files put there later
+    # (e.g. by `smaexp fit` on this run)
+    made = {Path(str(p)).name for p in (run.meta.get("artifacts") or {}).values()
+            if str(p).startswith("models/")}
+    if mdir.is_dir() and made:
+        for f in sorted(p for p in mdir.glob("*.json") if p.name in made):
             try:
                 run.models[f.name] = load_model(f)
             except ModelFileError as exc:
@@ -633,14 +637,11 @@ def _provenance_table(runs) -> Table:
         rows.append([r.run_id, str(m.get("name")), r.label, r.test, str(m.get("seed")),
                      h.replace("sha256:", "")[:16], r.ref.source, str(m.get("status")),
                      fmt(m.get("duration_s")), fmt(m.get("dt_s")), " ".join(m.get("overrides") or []) or "—"])
-    note = ("spec hash: sha256 of the resolved spec (first 16 hex digits; full in metrics.json). "
+    note = ("spec hash: sha256 of the resolved spec and of the contents of the files it names "
+            "(model files, tables); first 16 hex digits, full in metrics.json. "
             "source: ran = run for this report, reused = a completed stored run with the same spec "
-            "hash and seed, given = named on the command line.")
-    with_file = [r.run_id for r in runs
-                 if isinstance(r.spec.get("controller"), dict) and r.spec["controller"].get("model_file")]
-    if with_file:
-        note += (" Runs with a controller model_file (" + ", ".join(with_file) + "): the spec hash covers "
-                 "the file's path, not its contents; use --fresh after the model file changed.")
+            "hash and seed, given = named on the command line. The hash does not cover smaexp's own "
+            "code (its git commit is in each run's meta.json): use --fresh after changing the code.")
     return Table("runs", "Runs behind the numbers", header, rows, note)
 
 

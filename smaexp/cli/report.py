@@ -33,7 +33,8 @@ def make_report(items: Sequence[str], data_root: str | os.PathLike, out_dir: str
             raise UsageError(f"--skip must be a number of seconds >= 0, got {skip_s!r}")
         window = replace(window, skip_s=float(skip_s))
     runs = [R.load_run(ref) for ref in refs]
-    rep = R.compute_report(runs, window, name=name or (suite.name if suite else Path(out_dir).name))
+    one_suite = suite is not None and len(items) == 1
+    rep = R.compute_report(runs, window, name=name or (suite.name if one_suite else Path(out_dir).name))
     figs = []
     if figures:
         from ..analysis.figures import report_figures
@@ -84,7 +85,8 @@ def register(app: typer.Typer) -> None:
         rep, figs, refs = make_report(items, data, target, overrides=set_ or [], fresh=fresh, skip_s=skip,
                                       figures=not no_figures, on_event=tell)
         n_ran = sum(r.source == "ran" for r in refs)
-        typer.echo(f"report   {target}  ({len(refs)} runs, {n_ran} new; {len(figs)} figures)")
+        plural = (lambda n, w: f"{n} {w}{'' if n == 1 else 's'}")
+        typer.echo(f"report   {target}  ({plural(len(refs), 'run')}, {n_ran} new; {plural(len(figs), 'figure')})")
         for t in rep.tables:
             if t.key == "sinusoid":
                 for row in t.rows:
