@@ -107,6 +107,15 @@ def test_override_into_list():
                         "plant: {kind: simulated_wire, faults: [{kind: meltdown, at: 1}]}"), "plant.faults[0].kind"),
     (SMALL_SPEC.replace("plant: {kind: simulated_wire}", "plant: {kind: simulated_wire, load_g: -5}"), "plant.load_g"),
     ("name: [unclosed\n", "YAML syntax error"),
+    (SMALL_SPEC.replace("kp: 4.0", "kp: true"), "bad.yaml:7: controller.kp"),
+    (SMALL_SPEC.replace("seed: 3", "seed: yes"), "seed"),
+    (SMALL_SPEC.replace("plant: {kind: simulated_wire}", "plant: {kind: simulated_wire, thermal: 5}"),
+     "plant.thermal: expected a mapping of keys"),
+    (SMALL_SPEC + "safety: {displacement_min_mm: 30, displacement_max_mm: 10}\n", "must be below"),
+    (SMALL_SPEC + "outputs: {rerun: maybe}\n", "outputs.rerun: unknown value 'maybe'"),
+    (SMALL_SPEC.replace("plant: {kind: simulated_wire}",
+                        "plant: {kind: simulated_wire, faults: [{kind: stuck, at: 1}]}"),
+     "plant.faults[0]: fault 'stuck' needs 'channel'"),
     ("\tname: x\n", "YAML syntax error"),
 ])
 def test_malformed_specs_exit_2_with_one_line(tmp_path, capsys, text, expect):

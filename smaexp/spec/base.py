@@ -4,11 +4,32 @@ from __future__ import annotations
 
 from typing import Any
 
-from pydantic import BaseModel, ConfigDict
+from pydantic import BaseModel, ConfigDict, model_validator
+
+
+def _wants_bool(annotation: Any) -> bool:
+    import typing
+    if annotation is bool:
+        return True
+    return any(_wants_bool(a) for a in typing.get_args(annotation))
 
 
 class Section(BaseModel):
     model_config = ConfigDict(extra="forbid", validate_default=True, frozen=False)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _no_bools_for_numbers(cls, data: Any) -> Any:
+        """YAML reads ``yes``/``true`` as booleans, which pydantic would take as 1 for a number.
+        A gain of ``true`` is a mistake: hand it on as the text it was, so that the field's own
+        check reports it at its key and line, with the other problems."""
+        if isinstance(data, dict) and any(isinstance(v, bool) for v in data.values()):
+            data = dict(data)
+            for name, f in cls.model_fields.items():
+                v = data.get(name)
+                if isinstance(v, bool) and not _wants_bool(f.annotation):
+                    data[name] = str(v).lower()
+        return data
 
     def kwargs(self, *, exclude: set[str] = frozenset()) -> dict[str, Any]:
         """The section's fields as constructor keyword arguments (without ``kind``)."""

@@ -96,6 +96,14 @@ def _pick(tp: Any, value: Any) -> Any:
     return tp
 
 
+def _shown(value: Any) -> str:
+    if isinstance(value, (list, tuple)):
+        return "a list"
+    if isinstance(value, str):
+        return f"the text {value!r}"
+    return repr(value)
+
+
 def suggest(word: str, options: Iterable[str]) -> str:
     best = difflib.get_close_matches(str(word), [str(o) for o in options], n=1, cutoff=0.6)
     return f" (did you mean '{best[0]}'?)" if best else ""
@@ -118,6 +126,10 @@ def describe(err: dict, root: type[BaseModel], data: Any, path: tuple) -> str:
         return f"unknown kind '{ctx.get('tag')}'{suggest(ctx.get('tag'), tags)}; expected one of: " + ", ".join(tags)
     if typ == "union_tag_not_found":
         return "needs a 'kind:' key"
+    if typ in ("model_type", "model_attributes_type", "dict_type"):
+        return f"expected a mapping of keys, got {_shown(err.get('input'))}"
+    if typ == "bool_not_number":
+        return f"expected a number, got {_shown(err.get('input'))}"
     msg = err["msg"]
     if msg.startswith("Value error, "):
         msg = msg[len("Value error, "):]
@@ -135,9 +147,10 @@ def spec_errors(exc: pydantic.ValidationError, root: type[BaseModel], data: Any,
         path, _ = _resolve_loc(err["loc"], data)
         # the line of the deepest part of the path present in the file
         line = None
+        if path and any(o[:len(path)] == path or path[:len(o)] == o for o in overridden):
+            line = OVERRIDE_LINE
         for n in range(len(path), -1, -1):
-            if path[:n] in overridden:
-                line = OVERRIDE_LINE
+            if line is not None:
                 break
             if path[:n] in lines:
                 line = lines[path[:n]]

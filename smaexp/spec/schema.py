@@ -26,6 +26,18 @@ class SafetySection(Section):
     max_temperature_jump_c: float | None = Field(20.0, gt=0)
     max_displacement_jump_mm: float | None = Field(5.0, gt=0)
 
+    @model_validator(mode="after")
+    def _consistent(self):
+        lo, hi = self.displacement_min_mm, self.displacement_max_mm
+        if lo is not None and hi is not None and not lo < hi:
+            raise ValueError(f"displacement_min_mm ({lo}) must be below displacement_max_mm ({hi})")
+        if self.sensor_range_c is not None and not self.sensor_range_c[0] < self.sensor_range_c[1]:
+            raise ValueError(f"sensor_range_c must be [low, high], got {list(self.sensor_range_c)}")
+        if not self.max_temperature_c > 0:
+            raise ValueError(f"max_temperature_c ({self.max_temperature_c}) must be above 0 C: "
+                             "the wire starts at the ambient temperature")
+        return self
+
 
 class OutputsSection(Section):
     """Where the run goes besides its Parquet dataset."""
