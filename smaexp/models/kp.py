@@ -58,6 +58,10 @@ __all__ = [
 # Initial weights and bounds
 # ----------------------------------------------------------------------------------------------
 
+#: the largest regressor matrix an offline fit builds (bytes); past it, a clear error
+MAX_REGRESSOR_BYTES = 4 * 2**30
+
+
 def eq28_weights(K: int) -> np.ndarray:
     """Initial weights of eq. (28) as a K x K upper-triangular matrix in our layout.
 
@@ -446,6 +450,11 @@ class KPModel:
         self._setup()
         u = np.ascontiguousarray(u, dtype=float).reshape(-1)
         K = int(self.K)
+        need = u.shape[0] * self.n_operators * 8
+        if need > MAX_REGRESSOR_BYTES:
+            raise SpecError(f"the offline fit's regressor matrix would need {need / 2**30:.1f} GiB "
+                            f"({u.shape[0]} samples x {self.n_operators} operators, K={K}); use a "
+                            f"smaller K, fewer samples, or the online law", key="K")
         reg = np.empty((u.shape[0], self.n_operators))
         _k.kp_regressors(np.zeros((K, K)), self.grid_, self._inv_a, np.array([-np.inf]), u, reg)
         return reg
