@@ -178,7 +178,7 @@ def register(app: typer.Typer) -> None:
             met = r.get("metrics") or {}
             rms = met.get("rms_error")
             mx = met.get("max_error")
-            typer.echo(f"{r['run_id']:<44} {r['status']:<10} {str(r.get('controller', '')):<18} "
+            typer.echo(f"{r['run_id']:<44} {r['status']:<10} {str(r.get('controller') or r.get('kind') or '-'):<18} "
                        f"{r.get('n_samples', 0) or 0:>8} {'' if rms is None else f'{rms:.4g}':>9} "
                        f"{'' if mx is None else f'{mx:.4g}':>9}")
 
