@@ -1,7 +1,5 @@
 """Corrupt, truncated and missing files: one clear line, exit code 2, no traceback."""
 
-import json
-import shutil
 
 import pytest
 

@@ -9,7 +9,6 @@ the RMS of the output itself.
 
 from __future__ import annotations
 
-import json
 import re
 from pathlib import Path
 

@@ -1,7 +1,6 @@
 """Ctrl-C, SIGTERM and SIGKILL on a real `smaexp run` process: nothing recorded is lost."""
 
 import json
-import os
 import random
 import signal
 import subprocess

@@ -22,7 +22,7 @@ from smaexp.control.pid import TemperaturePID
 from smaexp.errors import SpecError
 from smaexp.models.files import load_model
 from smaexp.models.glomap import GloMapModel
-from smaexp.models.kp import KPMemory, KPModel, eq29_bounds, nonnegative_bounds
+from smaexp.models.kp import KPModel, eq29_bounds, nonnegative_bounds
 from smaexp.plants.sma import SimulatedWire
 from smaexp.run.session import execute
 from smaexp.signals import SineProduct

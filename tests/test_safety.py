@@ -3,7 +3,6 @@ meta.json and in the dataset; faults that need no trip let the run go on."""
 
 import json
 
-import numpy as np
 import pyarrow.parquet as pq
 import pytest
 

@@ -19,7 +19,6 @@ import time
 from pathlib import Path
 
 import numpy as np
-import pytest
 
 from smaexp.cli import main
 from smaexp.protocols import Sink

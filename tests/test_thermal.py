@@ -3,7 +3,6 @@ first-order convergence of the frozen-coefficient exponential integrator."""
 
 import math
 
-import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 

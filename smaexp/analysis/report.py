@@ -15,22 +15,7 @@ Every number in a table is a :func:`smaexp.analysis.metrics.summary` or
 :func:`~smaexp.analysis.metrics.error_stats` value of a run's ``signals.parquet`` (times 0.1 where
 a table shows cm), so it can be recomputed from the Parquet files alone.
 
-Suite file (YAML)::
-
-    name: thesis                    # report name
-    description: ...
-    metrics:                        # the metrics window, stated in the report
-      skip_s: 10.0                  # sinusoid runs: drop samples before t0 + skip_s (s)
-      step_skip_s: 0.0              # step runs: the same for staircase references (s)
-      band: 0.02                    # settling band, fraction of the step size
-      tail: 0.2                     # fraction of a step's interval averaged for the SS error
-    runs:                           # spec files, relative to the suite file
-      - sine_pi.yaml                # shorthand
-      - spec: step_pi.yaml
-        set: [duration=60]          # overrides for this entry (``--set`` applies to all)
-        label: PI                   # table column (default: from the controller kind)
-
-A spec file may be given instead of a suite (a one-entry suite with the default window).
+The suite file's format: :mod:`smaexp.analysis.suite`.
 """
 
 from __future__ import annotations
@@ -39,16 +24,15 @@ import csv
 import io
 import json
 import math
-import os
 import re
-from dataclasses import dataclass, field
-from pathlib import Path
-from typing import Any, Callable, Iterable, Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any, Iterable, Mapping, Sequence
 
 import numpy as np
 
-from ..errors import DataFileError, ModelFileError, SpecError, UsageError
 from . import metrics as M
+from .suite import (MetricsWindow, fmt, RunData, RunRef, Suite, SuiteEntry, controller_label,  # noqa: F401
+                    find_matching_run, load_run, load_suite, resolve_runs, test_kind)
 
 __all__ = [
     "THESIS_TABLE4_CM", "THESIS_STEP", "COLUMNS", "MetricsWindow", "SuiteEntry", "Suite",
@@ -81,341 +65,6 @@ _STEP_METRICS = [  # (key, label, unit)
     ("settling_time", "settling time", "s"),
     ("steady_state_error", "steady-state error", None),  # unit of the tracked channel
 ]
-
-
-def fmt(v: Any, digits: int = 4) -> str:
-    """A table cell: ``digits`` significant digits, an em dash for a missing or non-finite value."""
-    if v is None:
-        return "—"
-    if isinstance(v, (int, np.integer)) and not isinstance(v, bool):
-        return str(int(v))
-    try:
-        x = float(v)
-    except (TypeError, ValueError):
-        return str(v)
-    if not math.isfinite(x):
-        return "—"
-    return f"{x:.{digits}g}"
-
-
-# ------------------------------------------------------------------------------------ suite
-
-@dataclass(frozen=True)
-class MetricsWindow:
-    """Which samples the metrics use (stated in the report).
-
-    ``skip_s`` (s, >= 0): sinusoid runs drop samples before ``t[0] + skip_s`` (the first
-    period, while a controller or an adaptive law settles); ``step_skip_s`` the same for step
-    runs; ``band`` settling band (fraction of the step size, (0, 1)); ``tail`` fraction of each
-    step's interval averaged for the steady-state error ((0, 1]).
-    """
-
-    skip_s: float = 10.0
-    step_skip_s: float = 0.0
-    band: float = 0.02
-    tail: float = 0.2
-
-    def skip_for(self, test: str) -> float:
-        return self.step_skip_s if test == "step" else self.skip_s
-
-    def describe(self) -> str:
-        return (f"sinusoid and identification runs: samples from t = {fmt(self.skip_s)} s on (the first "
-                f"{fmt(self.skip_s)} s skipped); step runs: from t = {fmt(self.step_skip_s)} s on; "
-                f"settling band {fmt(100 * self.band)} % of the step; steady-state error = mean "
-                f"of reference minus response over the last {fmt(100 * self.tail)} % of each step")
-
-
-@dataclass(frozen=True)
-class SuiteEntry:
-    spec: Path
-    overrides: tuple[str, ...] = ()
-    label: str | None = None
-
-
-@dataclass(frozen=True)
-class Suite:
-    name: str
-    path: Path | None
-    entries: tuple[SuiteEntry, ...]
-    window: MetricsWindow = MetricsWindow()
-    description: str = ""
-
-
-def _window_from(raw: Any, file: str, base: MetricsWindow = MetricsWindow()) -> MetricsWindow:
-    if raw is None:
-        return base
-    if not isinstance(raw, dict):
-        raise SpecError("expected a mapping (skip_s, step_skip_s, band, tail)", file=file, key="metrics")
-    known = {"skip_s", "step_skip_s", "band", "tail"}
-    for k in raw:
-        if k not in known:
-            raise SpecError(f"unknown key; expected one of {', '.join(sorted(known))}", file=file,
-                            key=f"metrics.{k}")
-    vals = {}
-    for k, v in raw.items():
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-            raise SpecError(f"expected a number, got {v!r}", file=file, key=f"metrics.{k}")
-        vals[k] = float(v)
-    w = MetricsWindow(**{**base.__dict__, **vals})
-    checks = [(w.skip_s >= 0, "skip_s", "a number of seconds >= 0"),
-              (w.step_skip_s >= 0, "step_skip_s", "a number of seconds >= 0"),
-              (0 < w.band < 1, "band", "a fraction in (0, 1)"),
-              (0 < w.tail <= 1, "tail", "a fraction in (0, 1]")]
-    for ok, k, what in checks:
-        if not ok:
-            raise SpecError(f"expected {what}, got {getattr(w, k)!r}", file=file, key=f"metrics.{k}")
-    return w
-
-
-def load_suite(path: str | os.PathLike) -> Suite:
-    """Read a suite file (see the module docstring), or a spec file as a one-entry suite.
-
-    Spec paths are resolved relative to the suite file and must exist. Raises
-    :class:`~smaexp.errors.SpecError` naming the file, line and key on any problem.
-    """
-    from ..spec.yamlfile import parse_yaml, read_spec_text
-
-    path = Path(path)
-    file = str(path)
-    data, lines = parse_yaml(read_spec_text(path), file)
-    if not isinstance(data, dict):
-        raise SpecError("expected a suite (a mapping with 'runs') or a spec", file=file, line=1)
-    if "runs" not in data:
-        if "controller" in data and "reference" in data:  # a spec: a one-entry suite
-            return Suite(name=str(data.get("name") or path.stem), path=path,
-                         entries=(SuiteEntry(spec=path),), description=str(data.get("description", "")))
-        raise SpecError("missing key (expected a list of spec files)", file=file, line=1, key="runs")
-    allowed = {"name", "description", "metrics", "runs"}
-    for k in data:
-        if k not in allowed:
-            raise SpecError(f"unknown key; expected one of {', '.join(sorted(allowed))}", file=file,
-                            line=lines.get((k,)), key=str(k))
-    runs = data["runs"]
-    if not isinstance(runs, list) or not runs:
-        raise SpecError("expected a non-empty list of spec files", file=file,
-                        line=lines.get(("runs",)), key="runs")
-    entries = []
-    for i, item in enumerate(runs):
-        key = f"runs[{i}]"
-        line = lines.get(("runs", i))
-        if isinstance(item, str):
-            item = {"spec": item}
-        if not isinstance(item, dict) or "spec" not in item:
-            raise SpecError("expected a spec file name or a mapping with 'spec' (and optional 'set', "
-                            "'label')", file=file, line=line, key=key)
-        extra = set(item) - {"spec", "set", "label"}
-        if extra:
-            raise SpecError(f"unknown key {sorted(extra)[0]!r}; expected spec, set, label", file=file,
-                            line=line, key=key)
-        sets = item.get("set") or []
-        if isinstance(sets, str):
-            sets = [sets]
-        if not isinstance(sets, list) or not all(isinstance(s, str) and "=" in s for s in sets):
-            raise SpecError("expected a list of key.path=value overrides", file=file, line=line,
-                            key=f"{key}.set")
-        spec = Path(str(item["spec"])).expanduser()
-        if not spec.is_absolute():
-            spec = path.parent / spec
-        if not spec.is_file():
-            raise SpecError(f"spec file not found: {spec}", file=file, line=line, key=f"{key}.spec")
-        label = item.get("label")
-        entries.append(SuiteEntry(spec=spec, overrides=tuple(sets),
-                                  label=None if label is None else str(label)))
-    return Suite(name=str(data.get("name") or path.stem), path=path, entries=tuple(entries),
-                 window=_window_from(data.get("metrics"), file), description=str(data.get("description", "")))
-
-
-# ------------------------------------------------------------------------------------ runs
-
-@dataclass
-class RunRef:
-    """One run behind the report: where it is and how it got there (``ran``, ``reused``, ``given``)."""
-
-    run_id: str
-    run_dir: Path
-    source: str
-    label: str | None = None
-
-
-def find_matching_run(data_root: str | os.PathLike, spec_hash: str, seed: int) -> Path | None:
-    """The latest completed run with this seed and spec hash (:func:`smaexp.run.provenance.spec_hash`:
-    the resolved spec and the contents of the files it names)."""
-    from ..run import store
-
-    best = None
-    for meta in store.list_runs(data_root):
-        if meta.get("status") != "completed" or meta.get("seed") != seed:
-            continue
-        d = Path(meta["path"])
-        if meta.get("spec_hash") == spec_hash and (d / store.SIGNALS).exists():
-            best = d  # list_runs is oldest first: keep the latest
-    return best
-
-
-def resolve_runs(items: Sequence[str], data_root: str | os.PathLike, *, overrides: Sequence[str] = (),
-                 fresh: bool = False, on_event: Callable[[str, str, str], None] | None = None) -> tuple[list[RunRef], Suite | None]:
-    """Turn command-line items (suite files, spec files, run ids) into runs, running what is missing.
-
-    A ``.yaml``/``.yml`` item that exists is a suite (or a spec); anything else is a run id
-    (see :func:`smaexp.run.store.find_run`). ``overrides`` (``key=value``) apply to every spec of
-    a suite after the entry's own. ``on_event(kind, name, run_id)`` is told of each run as it is
-    ``reused``, ``running`` (before it starts), ``ran`` or ``given``. ``fresh=True`` runs every
-    suite spec anew (no reuse; e.g. after the plant's code changed, which the spec hash does
-    not capture). Returns the runs and the
-    first suite (whose metrics window the report uses), or None.
-    """
-    from ..run import provenance, store
-    from ..run.session import execute
-    from ..spec import load_spec
-
-    refs: list[RunRef] = []
-    first_suite: Suite | None = None
-    tell = on_event or (lambda *a: None)
-    for item in items:
-        p = Path(item)
-        if p.suffix.lower() in (".yaml", ".yml") and p.exists():
-            suite = load_suite(p)
-            first_suite = first_suite or suite
-            for entry in suite.entries:
-                loaded = load_spec(entry.spec, list(entry.overrides) + list(overrides))
-                found = None if fresh else find_matching_run(
-                    data_root, provenance.spec_hash(loaded), loaded.spec.seed)
-                if found is not None:
-                    refs.append(RunRef(found.name, found, "reused", entry.label))
-                    tell("reused", loaded.spec.name, found.name)
-                    continue
-                tell("running", loaded.spec.name, "")
-                out = execute(loaded, data_root)
-                if out.meta.get("status") != "completed":
-                    raise DataFileError(f"run {out.run_id} of {entry.spec} ended {out.meta.get('status')}"
-                                        f" ({out.meta.get('reason')}); the report needs completed runs",
-                                        file=str(out.run_dir))
-                refs.append(RunRef(out.run_id, out.run_dir, "ran", entry.label))
-                tell("ran", loaded.spec.name, out.run_id)
-        elif p.suffix.lower() in (".yaml", ".yml") and not (p.is_dir() and (p / store.META).exists()):
-            raise UsageError(f"suite or spec file not found: {item}")
-        else:
-            d = store.find_run(data_root, item)
-            refs.append(RunRef(d.name, d, "given"))
-            tell("given", item, d.name)
-    if not refs:
-        raise UsageError("nothing to report: give a suite file, spec files or run ids")
-    return refs, first_suite
-
-
-@dataclass
-class RunData:
-    """A stored run, read: ``signals`` (column -> float64 array), ``units`` (column -> unit),
-    ``weights`` (column -> array, from ``weights.parquet``, or None), ``models`` (file name ->
-    (model, provenance) from ``models/*.json``), ``spec`` (the resolved spec as a dict)."""
-
-    ref: RunRef
-    meta: dict
-    signals: dict[str, np.ndarray]
-    units: dict[str, str]
-    spec: dict
-    weights: dict[str, np.ndarray] | None = None
-    weight_units: dict[str, str] = field(default_factory=dict)
-    models: dict[str, tuple[Any, dict]] = field(default_factory=dict)
-    problems: list[str] = field(default_factory=list)
-
-    @property
-    def run_id(self) -> str:
-        return self.ref.run_id
-
-    @property
-    def tracks(self) -> str:
-        return self.meta.get("tracks") or "displacement"
-
-    @property
-    def tracked_unit(self) -> str:
-        return self.units.get(self.tracks, "")
-
-    @property
-    def test(self) -> str:
-        return test_kind(self.meta)
-
-    @property
-    def label(self) -> str:
-        return self.ref.label or controller_label(self.meta)
-
-
-def load_run(ref: RunRef) -> RunData:
-    """Read a run folder: meta, the dataset, the weights trajectory and the model files.
-
-    A missing or corrupt dataset is a :class:`~smaexp.errors.DataFileError`; an unreadable
-    weights file or model file is noted in ``problems`` (the report states it) and skipped.
-    """
-    import pyarrow.parquet as pq
-    import yaml
-
-    from ..models.files import load_model
-    from ..run import store
-
-    d = Path(ref.run_dir)
-    meta = store.read_meta(d)
-    table = store.read_signals_table(d)
-    units = store.channel_units(table)
-    signals = {n: table.column(n).to_numpy().astype(np.float64, copy=False) for n in table.column_names}
-    if "t" not in signals:
-        raise DataFileError("dataset has no 't' column", file=str(d / store.SIGNALS))
-    try:
-        spec = yaml.safe_load((d / store.SPEC).read_text(encoding="utf-8")) or {}
-    except (OSError, yaml.YAMLError):
-        spec = {}
-    run = RunData(ref=ref, meta=meta, signals=signals, units=units, spec=spec if isinstance(spec, dict) else {})
-    wpath = d / "weights.parquet"
-    if wpath.exists():
-        try:
-            wt = pq.read_table(wpath)
-            run.weights = {n: np.asarray(wt.column(n).to_numpy(zero_copy_only=False), dtype=np.float64)
-                           for n in wt.column_names}
-            run.weight_units = store.channel_units(wt)
-        except Exception as exc:  # noqa: BLE001 - any unreadable file: noted, not fatal
-            run.problems.append(f"{wpath.name} unreadable ({str(exc).splitlines()[0]})")
-    mdir = d / "models"
-    # only the models the run's controller made (meta.json artifacts), not files put there later
-    # (e.g. by `smaexp fit` on this run)
-    made = {Path(str(p)).name for p in (run.meta.get("artifacts") or {}).values()
-            if str(p).startswith("models/")}
-    if mdir.is_dir() and made:
-        for f in sorted(p for p in mdir.glob("*.json") if p.name in made):
-            try:
-                run.models[f.name] = load_model(f)
-            except ModelFileError as exc:
-                run.problems.append(str(exc))
-    return run
-
-
-def controller_label(meta: Mapping[str, Any]) -> str:
-    """The thesis's column for a run's controller: ``PI`` (PID position control), ``KP model``
-    (adaptive inverse KP), ``O.P. network`` (adaptive inverse GLO-MAP), else the kind itself."""
-    kind = str(meta.get("controller") or "")
-    k = kind.lower()
-    if k.startswith("identify"):
-        return "O.P. identification" if "glomap" in k else ("KP identification" if "kp" in k else kind)
-    if k.startswith("pid") or k in ("pi", "pi_displacement"):
-        return "PI"
-    if "glomap" in k or "polynomial" in k or "op_network" in k:
-        return "O.P. network"
-    if "kp" in k:
-        return "KP model"
-    return kind or "?"
-
-
-def test_kind(meta: Mapping[str, Any]) -> str:
-    """``identification`` (an ``identify_*`` controller, or any run not tracking the
-    displacement), ``sinusoid`` (sine reference: Table 4), ``step`` (step or staircase:
-    Fig. 32), or ``other``."""
-    if str(meta.get("controller") or "").startswith("identify") or \
-            (meta.get("tracks") or "displacement") != "displacement":
-        return "identification"
-    ref = str(meta.get("reference") or "")
-    if ref == "sine":
-        return "sinusoid"
-    if ref in ("step", "staircase"):
-        return "step"
-    return "other"
 
 
 # ------------------------------------------------------------------------------------ metrics
@@ -618,12 +267,12 @@ def _ident_table(rep_rows, runs, window) -> Table | None:
                      r.units.get("model_error", ""), fit])
     if not rows:
         return None
-    note = (f"model_error column (the inverse model's identification error, measured minus modelled) "
-            f"of each adaptive run: metrics.error_stats(t, model_error, 0, skip=the run's window). "
-            f"model file fit_rms: the controller's own figure stored in the model file's provenance "
-            f"(its window, for reference; not recomputed here). "
-            f"The thesis shows the identification only as plots (Figs 28-30: the adaptive KP model "
-            f"'can follow the SMA output perfectly'), with no number.")
+    note = ("model_error column (the inverse model's identification error, measured minus modelled) "
+            "of each adaptive run: metrics.error_stats(t, model_error, 0, skip=the run's window). "
+            "model file fit_rms: the controller's own figure stored in the model file's provenance "
+            "(its window, for reference; not recomputed here). "
+            "The thesis shows the identification only as plots (Figs 28-30: the adaptive KP model "
+            "'can follow the SMA output perfectly'), with no number.")
     return Table("identification", "Identification error of the adaptive inverse models", header, rows, note)
 
 

@@ -8,7 +8,7 @@ import numpy as np
 from pydantic import Field, model_validator
 
 from ..plants.kp_wire import KPWire, make_kp_model, transformation_weights
-from ..plants.sensors import LVDT, THERMOCOUPLE, SensorParams
+from ..plants.sensors import SensorParams
 from ..plants.thermal import ThermalParams, WireParams
 from ..plants.transformation import TransformationParams
 from .base import Section
