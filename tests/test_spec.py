@@ -114,6 +114,8 @@ def test_override_into_list():
     (SMALL_SPEC + "safety: {displacement_min_mm: 30, displacement_max_mm: 10}\n", "must be below"),
     (SMALL_SPEC + "outputs: {rerun: maybe}\n", "outputs.rerun: unknown value 'maybe'"),
     (SMALL_SPEC.replace("plant: {kind: simulated_wire}",
+                        "plant: {kind: simulated_wire, faults: [{kind: wire_break, at: 5}]}"), "would never happen"),
+    (SMALL_SPEC.replace("plant: {kind: simulated_wire}",
                         "plant: {kind: simulated_wire, faults: [{kind: stuck, at: 1}]}"),
      "plant.faults[0]: fault 'stuck' needs 'channel'"),
     ("\tname: x\n", "YAML syntax error"),

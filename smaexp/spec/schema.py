@@ -85,6 +85,11 @@ class Spec(Section):
             raise ValueError(f"duration ({self.duration} s) is shorter than one step dt ({self.dt} s)")
         if n > 5e8:
             raise ValueError(f"duration/dt = {n:.3g} steps is more than 5e8")
+        late = [f"faults[{i}] ({f.kind} at {f.at} s)" for i, f in enumerate(getattr(self.plant, "faults", []))
+                if f.at >= self.duration]
+        if late:
+            raise ValueError(f"plant.{', '.join(late)} would never happen: the run ends at "
+                             f"duration = {self.duration} s")
         return self
 
     @property
