@@ -177,3 +177,10 @@ def test_usage_errors_exit_2_without_traceback(argv, capsys):
 def test_version(capsys):
     assert main(["--version"]) == 0
     assert capsys.readouterr().out.startswith("smaexp ")
+
+
+def test_component_check_points_at_its_key():
+    text = SMALL_SPEC.replace("controller: {kind: pid_displacement, kp: 4.0, ki: 10.0}",
+                              "controller:\n  kind: pid_displacement\n  kp: 4.0\n  v_min: 5\n  v_max: 2")
+    (line,) = problems(text)
+    assert line.startswith("s.yaml:11: controller.v_max:")

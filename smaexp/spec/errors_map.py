@@ -139,12 +139,29 @@ def describe(err: dict, root: type[BaseModel], data: Any, path: tuple) -> str:
     return msg
 
 
+def _narrow(err: dict, root: type[BaseModel], data: Any, path: tuple) -> tuple:
+    """A section-wide check whose message starts with one of the section's keys ("kp must be
+    finite") is about that key: point at it, so the line is the key's own."""
+    if err["type"] != "value_error":
+        return path
+    words = str(err.get("msg", "")).removeprefix("Value error, ").split()
+    first = words[0].rstrip(":,") if words else ""
+    model = _model_at(root, path, data)
+    cur = data
+    for p in path:
+        cur = cur[p] if isinstance(cur, (dict, list)) else None
+    if model is not None and first in model.model_fields and isinstance(cur, dict) and first in cur:
+        return path + (first,)
+    return path
+
+
 def spec_errors(exc: pydantic.ValidationError, root: type[BaseModel], data: Any,
                 lines: dict, filename: str, overridden: set[tuple] = frozenset()) -> SpecError:
     problems = []
     seen = set()
     for err in exc.errors(include_url=False):
         path, _ = _resolve_loc(err["loc"], data)
+        path = _narrow(err, root, data, path)
         # the line of the deepest part of the path present in the file
         line = None
         if path and any(o[:len(path)] == path or path[:len(o)] == o for o in overridden):
