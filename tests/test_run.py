@@ -113,7 +113,7 @@ def test_unwritable_data_folder_is_a_clear_error(small_spec, tmp_path, capsys):
     blocker.write_text("not a folder")
     code = main(["run", str(small_spec), "--data", str(blocker), "--quiet"])
     err = capsys.readouterr().err
-    assert code == 2 and "data folder is not writable" in err
+    assert code == 2 and "is a file, expected the data folder" in err
 
 
 def test_spec_hash_covers_referenced_files_not_the_spec_path(tmp_path):

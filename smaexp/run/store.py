@@ -60,6 +60,10 @@ def _slug(name: str) -> str:
 def prepare_data_root(data_root: str | os.PathLike) -> Path:
     """Create ``<data>/runs`` and prove it is writable, before any loop starts."""
     root = runs_dir(data_root)
+    for p in (Path(data_root), root):
+        if p.exists() and not p.is_dir():
+            raise DataFileError("is a file, expected the data folder (or a path where it can be made)",
+                                file=str(p))
     try:
         root.mkdir(parents=True, exist_ok=True)
         probe = root / f".probe-{os.getpid()}-{secrets.token_hex(3)}"
