@@ -42,13 +42,14 @@ def referenced_files(loaded) -> dict[str, str]:
     return out
 
 
-def spec_hash(loaded) -> str:
+def spec_hash(loaded, inputs: dict[str, str] | None = None) -> str:
     """sha256 of what decides a run: the resolved spec (defaults filled, overrides applied; not
     where the spec file lies) and the contents of the files it names (model files, tables).
     Two runs with the same hash and seed ran the same experiment (with the same code version,
-    which ``git`` in the meta records separately)."""
+    which ``git`` in the meta records separately). ``inputs``: :func:`referenced_files`, if
+    already computed."""
     h = hashlib.sha256(loaded.resolved_body().encode("utf-8"))
-    for name, digest in sorted(referenced_files(loaded).items()):
+    for name, digest in sorted((referenced_files(loaded) if inputs is None else inputs).items()):
         h.update(f"\n{name}={digest}".encode("utf-8"))
     return "sha256:" + h.hexdigest()
 

@@ -88,8 +88,8 @@ def _execute(loaded, data_root, rerun, on_block, built, flag: StopFlag) -> RunOu
             _remove_empty(run_dir)
         raise
 
-    resolved = loaded.resolved_yaml()
-    atomic_write_text(run_dir / store.SPEC, resolved)
+    atomic_write_text(run_dir / store.SPEC, loaded.resolved_yaml())
+    inputs = provenance.referenced_files(loaded)
     meta: dict[str, Any] = {
         "run_id": run_id,
         "name": spec.name,
@@ -100,8 +100,8 @@ def _execute(loaded, data_root, rerun, on_block, built, flag: StopFlag) -> RunOu
         "end_time": None,
         "seed": spec.seed,
         "spec_file": str(loaded.path) if loaded.path else None,
-        "spec_hash": provenance.spec_hash(loaded),
-        "inputs": provenance.referenced_files(loaded),
+        "spec_hash": provenance.spec_hash(loaded, inputs),
+        "inputs": inputs,
         "overrides": loaded.overrides,
         "duration_s": spec.duration,
         "dt_s": spec.dt,
