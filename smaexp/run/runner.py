@@ -16,7 +16,7 @@ import math
 import signal
 import threading
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Callable, Sequence
 
 import numpy as np
@@ -30,8 +30,9 @@ VOLTAGE = Channel("voltage", "V", "command", "voltage applied to the wire (after
 
 @dataclass
 class LoopResult:
-    """How the loop ended. ``terminated`` (a trip, an interrupt) and truncated (the spec's
-    duration reached) are kept apart, as Gymnasium does."""
+    """How the loop ended. Ending at the spec's duration (``completed``) and ending early
+    (``aborted``: a safety ``trip`` or an ``interrupt``; ``failed``: a component raised, with
+    the ``reason``) are kept apart, as Gymnasium keeps truncated and terminated apart."""
 
     status: str                      # completed | aborted | failed
     reason: str | None
@@ -39,13 +40,12 @@ class LoopResult:
     wall_s: float
     trip: dict[str, Any] | None = None
     interrupt: str | None = None
-    sink_problems: list[str] = field(default_factory=list)
+    dt: float = 0.0
 
     @property
     def real_time_factor(self) -> float:
-        return (self.n_steps * self._dt / self.wall_s) if self.wall_s > 0 else math.inf
-
-    _dt: float = 0.0
+        """Simulated seconds per wall second."""
+        return (self.n_steps * self.dt / self.wall_s) if self.wall_s > 0 else math.inf
 
 
 class StopFlag:
@@ -186,10 +186,8 @@ def run_loop(*, reference: np.ndarray, dt: float, plant: Plant, controller: Cont
         except Exception as exc:  # a sink that failed in the loop fails here again: keep the first reason
             if status == "completed" or reason is None:
                 status, reason = "failed", f"{type(exc).__name__}: {exc}"
-    res = LoopResult(status=status, reason=reason, n_steps=k, wall_s=wall,
-                     trip=getattr(safety, "trip", None), interrupt=interrupt)
-    res._dt = dt
-    return res
+    return LoopResult(status=status, reason=reason, n_steps=k, wall_s=wall,
+                      trip=getattr(safety, "trip", None), interrupt=interrupt, dt=dt)
 
 
 def _drive_zero(step_p, dt: float) -> None:
