@@ -76,21 +76,29 @@ def _kp_advance(kappa, theta, s, inv_a, state, u, rv):
     prev = state[0]
     y = 0.0
     kk = 0.0
+    # A row whose diagonal kappa is 0 is all zero (kappa_ii is the row's maximum) and adds
+    # exactly 0 to both sums; it stays zero unless a rising input lifts r(u - s_i) above 0.
     if u > prev:
         for j in range(K):
             rv[j] = min(max((u - s[j]) * inv_a, 0.0), 1.0)
         for i in range(K):
+            if kappa[i, i] == 0.0 and rv[i] == 0.0:
+                continue
             a, q = _rise_row(kappa, theta, rv, i, K)
             y += a
             kk += q
     elif u < prev:
         for i in range(K):
+            if kappa[i, i] == 0.0:
+                continue
             r = min(max((u - s[i]) * inv_a, 0.0), 1.0)
             a, q = _fall_row(kappa, theta, r, i, K)
             y += a
             kk += q
     else:
         for i in range(K):
+            if kappa[i, i] == 0.0:
+                continue
             a, q = _fall_row(kappa, theta, 1.0, i, K)
             y += a
             kk += q
