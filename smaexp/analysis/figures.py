@@ -103,7 +103,7 @@ def temperature(runs: Sequence[RunData]) -> bytes:
     for ax, r in zip(axes, runs):
         s = r.signals
         k = _thin(len(s["t"]))
-        tu = r.units.get("temperature", "C")
+        tu = r.units.get("temperature", "degC")
         if "temperature" in s:
             ax.plot(s["t"][k], s["temperature"][k], "C1", lw=1.0, label="temperature")
         if "temperature_cmd" in s:
@@ -136,7 +136,7 @@ def hysteresis_loop(groups: dict[str, Sequence[RunData]]) -> bytes:
             k = _thin(len(s["t"]))
             ax.plot(s["temperature"][k], s["displacement"][k], lw=0.8, color=f"C{n % 10}",
                     label=f"{r.label} ({r.run_id[-6:]})")
-        ax.set_xlabel(f"temperature ({runs[0].units.get('temperature', 'C')})")
+        ax.set_xlabel(f"temperature ({runs[0].units.get('temperature', 'degC')})")
         ax.set_title(name, fontsize=10)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7, loc="upper left")

@@ -106,7 +106,7 @@ def run_metrics(run: RunData, window: MetricsWindow) -> list[dict[str, Any]]:
     if "temperature" in s and "displacement" in s:
         m = t >= (t[0] + skip if len(t) else 0.0)
         area = M.hysteresis_loop_area(s["temperature"][m], s["displacement"][m])
-        add("loop_area", area, f"{run.units.get('temperature', 'C')}*{run.units.get('displacement', 'mm')}")
+        add("loop_area", area, f"{run.units.get('temperature', 'degC')}*{run.units.get('displacement', 'mm')}")
     return rows
 
 

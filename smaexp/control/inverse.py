@@ -78,11 +78,11 @@ __all__ = ["InverseKPController", "InverseGloMapController", "MODES"]
 MODES = ("track", "identify")
 
 _COMMON_CHANNELS = (
-    Channel("temperature_cmd", "C", "command",
+    Channel("temperature_cmd", "degC", "command",
             "temperature command of the inverse model to the inner PID loop"),
-    Channel("model_prediction", "C", "internal",
+    Channel("model_prediction", "degC", "internal",
             "inverse model's temperature for the measured displacement (a priori)"),
-    Channel("model_error", "C", "internal",
+    Channel("model_error", "degC", "internal",
             "identification error: measured minus predicted temperature (a priori; NaN if skipped)"),
 )
 
@@ -366,7 +366,7 @@ class InverseGloMapController(_InverseBase):
 
     kind = "glomap"
     _extra_channels = (
-        Channel("rate_model_error", "C/s", "internal",
+        Channel("rate_model_error", "degC/s", "internal",
                 "rate model (eq. 42) error: filtered temperature rate minus prediction (a priori)"),
     )
 

@@ -65,7 +65,7 @@ def write_artifacts(ctrl, *, run_dir, run_id: str) -> dict[str, str]:
             "input_column": "displacement_rate" if rate else "displacement",
             "output_column": "temperature_rate" if rate else "temperature",
             "input_unit": "mm/s" if rate else "mm",
-            "output_unit": "C/s" if rate else "C",
+            "output_unit": "degC/s" if rate else "degC",
             "method": method,
             "controller_mode": ctrl.mode,
         }
