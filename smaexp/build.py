@@ -31,17 +31,12 @@ class Built:
     reference_unit: str
 
 
-def resolve_path(loaded: LoadedSpec, file: str) -> Path:
-    p = Path(file).expanduser()
-    return p if p.is_absolute() else (loaded.base_dir / p)
-
-
 def build_reference(cfg, loaded: LoadedSpec, path: tuple = ("reference",)) -> signals.Signal:
     if isinstance(cfg, ref_spec.SumRef):
         return signals.Sum([build_reference(c, loaded, path + ("components", i))
                             for i, c in enumerate(cfg.components)])
     if isinstance(cfg, ref_spec.TableRef):
-        file = resolve_path(loaded, cfg.file)
+        file = loaded.resolve(cfg.file)
         try:
             df = read_table(file)
             t = column(df, cfg.time_column, file)

@@ -135,8 +135,9 @@ def _loaded(dt, n_steps, base_dir):
     """The part of a LoadedSpec that a plant section's make() uses."""
     def error(message, path):
         return SpecError(message, file="spec.yaml", key=".".join(map(str, path)))
-    return SimpleNamespace(spec=SimpleNamespace(dt=dt, n_steps=n_steps), base_dir=Path(base_dir),
-                           error=error)
+    base = Path(base_dir)
+    return SimpleNamespace(spec=SimpleNamespace(dt=dt, n_steps=n_steps), base_dir=base, error=error,
+                           resolve=lambda f: Path(f) if Path(f).is_absolute() else base / f)
 
 
 def test_section_validation():

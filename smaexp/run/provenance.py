@@ -28,8 +28,7 @@ def referenced_files(loaded) -> dict[str, str]:
         if isinstance(node, dict):
             for k, v in node.items():
                 if k in FILE_KEYS and isinstance(v, str):
-                    p = Path(v).expanduser()
-                    p = p if p.is_absolute() else loaded.base_dir / p
+                    p = loaded.resolve(v)
                     if p.is_file():
                         out[v] = "sha256:" + hashlib.sha256(p.read_bytes()).hexdigest()
                 else:

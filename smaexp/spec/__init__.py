@@ -40,6 +40,11 @@ class LoadedSpec:
     def filename(self) -> str:
         return str(self.path) if self.path else "<spec>"
 
+    def resolve(self, file: str | Path) -> Path:
+        """A file the spec names: ``~`` expanded; relative paths from the spec's folder."""
+        p = Path(file).expanduser()
+        return p if p.is_absolute() else self.base_dir / p
+
     def line_of(self, path: tuple) -> int | None:
         for n in range(len(path), -1, -1):
             if path[:n] in self.lines:

@@ -76,7 +76,7 @@ class _InverseCtrl(Section):
     def _check_constructs_inverse(self):
         # every parameter is checked at validation time, with a fresh model (the model file
         # itself is read when the controller is built, see make_for)
-        self._controller(self._fresh_model(), ambient_c=self.ambient_c or 20.0,
+        self._controller(self._fresh_model(), ambient_c=(20.0 if self.ambient_c is None else self.ambient_c),
                          weights_every_s=0.1, source=None)
         return self
 
@@ -86,7 +86,7 @@ class _InverseCtrl(Section):
         """Build without a plant or a spec file (ambient 20 C unless given; no model file)."""
         if self.model_file is not None:
             raise ValueError("a model_file needs the spec's folder: build through make_for")
-        return self._controller(self._fresh_model(), ambient_c=self.ambient_c or 20.0,
+        return self._controller(self._fresh_model(), ambient_c=(20.0 if self.ambient_c is None else self.ambient_c),
                                 weights_every_s=0.1, source=None)
 
     def make_for(self, *, plant, loaded, path: tuple = ("controller",)):
@@ -98,7 +98,7 @@ class _InverseCtrl(Section):
         if self.model_file is None:
             model = self._fresh_model()
         else:
-            file = loaded.base_dir / self.model_file
+            file = loaded.resolve(self.model_file)
             try:
                 model, prov = load_model(file, expected_kind=self.model_kind)
             except ModelFileError as exc:

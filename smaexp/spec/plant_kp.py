@@ -55,8 +55,7 @@ class KPWirePlant(Section):
     def make(self, loaded=None, path: tuple = ("plant",)) -> KPWire:
         if self.model_file is not None:
             from ..models.files import load_model
-            from ..build import resolve_path
-            model, _ = load_model(resolve_path(loaded, self.model_file) if loaded else self.model_file)
+            model, _ = load_model(loaded.resolve(self.model_file) if loaded else self.model_file)
             if type(model).__name__ != "KPModel":
                 raise ValueError(f"model_file must hold a KP model, got {type(model).__name__}")
         else:

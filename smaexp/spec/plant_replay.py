@@ -92,9 +92,7 @@ class ReplayPlantSection(Section):
     def _read_file(self, loaded, path):
         from ..importer import read_recording
 
-        file = Path(self.file).expanduser()
-        if not file.is_absolute():
-            file = loaded.base_dir / file
+        file = loaded.resolve(self.file)
         try:
             rec = read_recording(file, self.column_map or None, self.units or None)
         except UsageError as exc:  # a bad column_map/units entry: point at that key
