@@ -128,3 +128,19 @@ def test_spec_hash_covers_referenced_files_not_the_spec_path(tmp_path):
     assert spec_hash(b) == before  # the spec file's own path does not count
     (tmp_path / "ref.csv").write_text("t,value\n0,2\n1,6\n")
     assert spec_hash(a) != before  # the table's content does
+
+
+def test_a_component_failing_at_once_gives_a_failed_run_with_an_empty_dataset(small_spec, data_root):
+    from smaexp.build import build
+    loaded = load_spec(small_spec)
+    built = build(loaded)
+
+    def boom(*args, **kwargs):
+        raise RuntimeError("sensor bus down")
+
+    built.controller.step = boom
+    out = execute(loaded, data_root, built=built)
+    assert out.meta["status"] == "failed" and "sensor bus down" in out.meta["reason"]
+    assert out.meta["n_samples"] == 0
+    table = pq.read_table(out.run_dir / "signals.parquet")
+    assert table.num_rows == 0 and "temperature" in table.column_names

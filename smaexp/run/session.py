@@ -183,11 +183,13 @@ def _close(run_dir: Path, meta: dict, built: Built, sinks: list, result: LoopRes
             problems.append(f"saving the controller's model failed: {exc}")
     if result.trip:
         parquet.extra_metadata["smaexp.trip"] = json.dumps(result.trip)
+    table = None
     if skip_compact:
         parquet.flush()
     else:
-        parquet.close(result.status)
-    table = store.read_signals_table(run_dir)
+        table = parquet.close(result.status)
+    if table is None:  # parts left as they are (a second signal), or nothing was recorded
+        table = store.read_signals_table(run_dir)
     meta.update({
         "status": result.status,
         "reason": result.reason,

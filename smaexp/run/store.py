@@ -160,13 +160,23 @@ class ParquetSink:
         if self.on_flush is not None:
             self.on_flush(self)
 
-    def close(self, status: str) -> None:
+    def close(self, status: str) -> pa.Table | None:
+        """Write what is buffered and merge the parts; returns the dataset as written."""
         self.flush()
-        compact(self.run_dir, {"smaexp.status": status, **self.extra_metadata})
+        md = {"smaexp.status": status, **self.extra_metadata}
+        table = compact(self.run_dir, md)
+        target = self.run_dir / SIGNALS
+        if table is None and not target.exists():  # not one row (a component failed at once)
+            empty = self.schema.empty_table()
+            table = empty.replace_schema_metadata({**(empty.schema.metadata or {}),
+                                                   **{k.encode(): str(v).encode() for k, v in md.items()}})
+            atomic_write(target, lambda tmp: pq.write_table(table, tmp))
+        return table
 
 
-def compact(run_dir: Path, metadata: Mapping[str, str] | None = None) -> Path | None:
-    """Merge ``signals.parts/`` into ``signals.parquet`` (atomically) and remove the parts."""
+def compact(run_dir: Path, metadata: Mapping[str, str] | None = None) -> pa.Table | None:
+    """Merge ``signals.parts/`` into ``signals.parquet`` (atomically), remove the parts, and
+    return the merged table (None if there were no parts)."""
     run_dir = Path(run_dir)
     parts_dir = run_dir / PARTS
     parts = sorted(parts_dir.glob("part-*.parquet")) if parts_dir.is_dir() else []
@@ -174,7 +184,7 @@ def compact(run_dir: Path, metadata: Mapping[str, str] | None = None) -> Path | 
     if not parts:
         if parts_dir.is_dir():
             shutil.rmtree(parts_dir, ignore_errors=True)
-        return target if target.exists() else None
+        return None
     tables = [pq.read_table(p) for p in parts]
     table = pa.concat_tables(tables)
     if metadata:
@@ -183,7 +193,7 @@ def compact(run_dir: Path, metadata: Mapping[str, str] | None = None) -> Path | 
         table = table.replace_schema_metadata(md)
     atomic_write(target, lambda tmp: pq.write_table(table, tmp, row_group_size=65536))
     shutil.rmtree(parts_dir, ignore_errors=True)
-    return target
+    return table
 
 
 # ---------------------------------------------------------------------------- reading runs
