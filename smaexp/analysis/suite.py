@@ -190,13 +190,15 @@ class RunRef:
     label: str | None = None
 
 
-def find_matching_run(data_root: str | os.PathLike, spec_hash: str, seed: int) -> Path | None:
+def find_matching_run(data_root: str | os.PathLike, spec_hash: str, seed: int,
+                      catalog: Sequence[Mapping[str, Any]] | None = None) -> Path | None:
     """The latest completed run with this seed and spec hash (:func:`smaexp.run.provenance.spec_hash`:
-    the resolved spec and the contents of the files it names)."""
+    the resolved spec and the contents of the files it names). ``catalog``: the runs'
+    metas (:func:`smaexp.run.store.list_runs`, oldest first) if already read."""
     from ..run import store
 
     best = None
-    for meta in store.list_runs(data_root):
+    for meta in (store.list_runs(data_root) if catalog is None else catalog):
         if meta.get("status") != "completed" or meta.get("seed") != seed:
             continue
         d = Path(meta["path"])
@@ -224,6 +226,7 @@ def resolve_runs(items: Sequence[str], data_root: str | os.PathLike, *, override
     refs: list[RunRef] = []
     first_suite: Suite | None = None
     tell = on_event or (lambda *a: None)
+    catalog = None if fresh else store.list_runs(data_root)  # read once; new runs appended
     for item in items:
         p = Path(item)
         if p.suffix.lower() in (".yaml", ".yml") and p.exists():
@@ -232,7 +235,7 @@ def resolve_runs(items: Sequence[str], data_root: str | os.PathLike, *, override
             for entry in suite.entries:
                 loaded = load_spec(entry.spec, list(entry.overrides) + list(overrides))
                 found = None if fresh else find_matching_run(
-                    data_root, provenance.spec_hash(loaded), loaded.spec.seed)
+                    data_root, provenance.spec_hash(loaded), loaded.spec.seed, catalog)
                 if found is not None:
                     refs.append(RunRef(found.name, found, "reused", entry.label))
                     tell("reused", loaded.spec.name, found.name)
@@ -244,6 +247,8 @@ def resolve_runs(items: Sequence[str], data_root: str | os.PathLike, *, override
                                         f" ({out.meta.get('reason')}); the report needs completed runs",
                                         file=str(out.run_dir))
                 refs.append(RunRef(out.run_id, out.run_dir, "ran", entry.label))
+                if catalog is not None:
+                    catalog.append({**out.meta, "path": str(out.run_dir)})
                 tell("ran", loaded.spec.name, out.run_id)
         elif p.suffix.lower() in (".yaml", ".yml") and not (p.is_dir() and (p / store.META).exists()):
             raise UsageError(f"suite or spec file not found: {item}")
