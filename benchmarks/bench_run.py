@@ -15,7 +15,6 @@ import statistics
 import time
 from pathlib import Path
 
-import numpy as np
 
 from smaexp.build import build
 from smaexp.run.runner import run_loop
@@ -32,7 +31,7 @@ class NullSink:
 def loop_time(loaded) -> tuple[float, int]:
     b = build(loaded)
     res = run_loop(reference=b.reference_values, dt=loaded.spec.dt, plant=b.plant,
-                   controller=b.controller, safety=b.safety, sinks=[NullSink()], channels=b.channels,
+                   controller=b.controller, safety=b.safety, sinks=[NullSink()],
                    seed=loaded.spec.seed)
     return res.wall_s, res.n_steps
 
@@ -41,7 +40,7 @@ def part_costs(loaded, n=20000) -> dict[str, float]:
     b = build(loaded)
     dt = loaded.spec.dt
     ref = b.reference_values[:n].tolist()
-    meas = b.plant.reset(seed=0)
+    b.plant.reset(seed=0)
     b.controller.reset()
     metas = []
     t0 = time.perf_counter()

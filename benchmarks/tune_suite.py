@@ -70,7 +70,7 @@ def simulate(spec: str, overrides: list[str]) -> dict[str, np.ndarray]:
     sink = MemorySink()
     res = run_loop(reference=built.reference_values, dt=loaded.spec.dt, plant=built.plant,
                    controller=built.controller, safety=built.safety, sinks=[sink],
-                   channels=built.channels, seed=loaded.spec.seed)
+                   seed=loaded.spec.seed)
     out = {name: sink.column(name) for name in ("t", "reference", built.tracks)}
     out["tracks"] = built.tracks
     out["status"] = res.status

@@ -1,5 +1,6 @@
-"""From a validated spec to live components. The only place that reads files a spec refers to
-(reference tables, model files, recorded runs), so that components stay free of I/O."""
+"""From a validated spec to live components. Files a spec refers to (reference tables here;
+model files and recorded runs in their spec sections' ``make``) are read while building, so
+that the components themselves stay free of I/O."""
 
 from __future__ import annotations
 

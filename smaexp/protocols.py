@@ -7,7 +7,7 @@ A run is a fixed-step loop (see ``smaexp.run.runner``)::
         t = k * dt
         r = reference[k]                       # signals are vectorized over time
         cmd = controller.step(t, r, meas, dt)  # {"voltage": V, ...extra channels}
-        v = safety.check(t, meas, cmd)         # may zero the voltage and trip
+        v = safety.check(t, meas, cmd["voltage"])  # clamps, or 0 V and a trip
         meas = plant.step(v, dt)               # {"displacement": mm, "temperature": C, ...}
         sinks.write(...)                       # in column blocks, never per row
 

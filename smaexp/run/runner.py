@@ -101,10 +101,11 @@ def channels_of(reference_unit: str, plant: Plant, controller: Controller) -> li
 
 
 def run_loop(*, reference: np.ndarray, dt: float, plant: Plant, controller: Controller,
-             safety: Any, sinks: Sequence[Sink], channels: Sequence[Channel], seed: int | None,
+             safety: Any, sinks: Sequence[Sink], seed: int | None,
              stop: StopFlag | None = None, block_rows: int = 1000, max_block_wall_s: float = 0.1,
              on_block: Callable[[int, int], None] | None = None, pace: float | None = None) -> LoopResult:
-    """Run ``len(reference)`` steps. Sinks must already be open; the caller closes them.
+    """Run ``len(reference)`` steps. Sinks must already be open (with :func:`channels_of`'s
+    columns); the caller closes them.
 
     ``safety.check(t, meas, voltage) -> voltage`` may return 0 and set ``safety.trip``; the trip
     ends the run (aborted) after the zero-voltage row has been recorded.

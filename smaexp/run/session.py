@@ -138,7 +138,7 @@ def _execute(loaded, data_root, rerun, on_block, built, flag: StopFlag) -> RunOu
     try:
         result = run_loop(reference=built.reference_values, dt=spec.dt, plant=built.plant,
                           controller=built.controller, safety=built.safety, sinks=sinks,
-                          channels=built.channels, seed=spec.seed, stop=flag, on_block=on_block,
+                          seed=spec.seed, stop=flag, on_block=on_block,
                           pace=spec.outputs.pace)
         _close(run_dir, meta, built, sinks, result, skip_compact=flag.count >= 2)
     except KeyboardInterrupt:

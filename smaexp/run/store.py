@@ -254,8 +254,9 @@ def _pid_alive(pid: int) -> bool:
 def effective_status(meta: Mapping[str, Any]) -> str:
     """The stored status, except that a ``running`` run whose process is gone is ``incomplete``.
 
-    Detected, not guessed: on this host, the recorded pid must be alive (and the heartbeat
-    fresh); on another host, only a heartbeat older than ``HEARTBEAT_STALE_S`` marks it.
+    Detected, not guessed: on this host, a dead recorded pid marks it at once (and a heartbeat
+    ten times ``HEARTBEAT_STALE_S`` old marks it even with a live pid, which is then a reused
+    one); on another host, a heartbeat older than ``HEARTBEAT_STALE_S`` marks it.
     """
     status = meta.get("status", "unknown")
     if status != "running":
@@ -266,7 +267,7 @@ def effective_status(meta: Mapping[str, Any]) -> str:
     if proc.get("host") == socket.gethostname() and proc.get("pid"):
         if not _pid_alive(int(proc["pid"])):
             return "incomplete"
-        return "incomplete" if stale and (time.time() - float(beat or 0)) > 10 * HEARTBEAT_STALE_S else "running"
+        return "incomplete" if (time.time() - float(beat or 0)) > 10 * HEARTBEAT_STALE_S else "running"
     return "incomplete" if stale else "running"
 
 
