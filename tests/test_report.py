@@ -258,7 +258,7 @@ def test_given_run_ids_and_skip_option(small, tmp_path):
 
 def _fake_adaptive(src_run: Path, data: Path, kind: str) -> Path:
     """A copy of a PI run dressed as an adaptive run: a model_error column with a known value,
-    weights.parquet and a model file, as smaexp.control.inverse_artifacts writes them."""
+    weights.parquet and a model file, as smaexp.run.artifacts writes them."""
     from smaexp.models.files import save_model
     from smaexp.models.glomap import GloMapModel
     from smaexp.models.kp import KPModel

@@ -34,6 +34,7 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 
 from ..errors import DataFileError, ModelFileError, SpecError, UsageError
+from ..run.artifacts import WEIGHTS_FILE
 
 
 def fmt(v: Any, digits: int = 4) -> str:
@@ -322,7 +323,7 @@ def load_run(ref: RunRef) -> RunData:
     except (OSError, yaml.YAMLError):
         spec = {}
     run = RunData(ref=ref, meta=meta, signals=signals, units=units, spec=spec if isinstance(spec, dict) else {})
-    wpath = d / "weights.parquet"
+    wpath = d / WEIGHTS_FILE
     if wpath.exists():
         try:
             wt = pq.read_table(wpath)

@@ -52,8 +52,8 @@ predicted temperature, a priori; NaN when skipped), the inner loop's ``temp_pid_
 and for GLO-MAP ``rate_model_error`` (deg C/s).
 
 Weights' trajectory: every ``weights_every_s`` of run time the weights are copied (and sent to
-an attached viewer's ``write_model``); :meth:`finalize` stores them and the final model (see
-:mod:`smaexp.control.inverse_artifacts`).
+an attached viewer's ``write_model``); after the run the session stores them and the final
+model (:mod:`smaexp.run.artifacts`, from :meth:`weights_history` and ``models()``).
 
 Cost: one step is a handful of Python operations around one compiled kernel call per model
 memory (``benchmarks/tune_suite.py bench`` prints it: 2.9 us for KP, K = 10, and 6.4 us for
@@ -210,13 +210,6 @@ class _InverseBase:
             e = e[-max(n, 1):]
         e = e[np.isfinite(e)]
         return float(np.sqrt(np.mean(e * e))) if e.size else math.nan
-
-    def finalize(self, *, run_dir, run_id: str) -> dict[str, str]:
-        """Store ``weights.parquet`` and the final model(s) under ``models/`` in ``run_dir``;
-        returns their paths relative to ``run_dir`` (meta.json ``artifacts``)."""
-        from smaexp.control import inverse_artifacts
-
-        return inverse_artifacts.write_artifacts(self, run_dir=run_dir, run_id=run_id)
 
 
 class InverseKPController(_InverseBase):

@@ -22,6 +22,7 @@ from ..build import Built, build
 from ..errors import DataFileError, SmaexpError
 from ..spec import LoadedSpec
 from . import provenance, store
+from .artifacts import write_artifacts
 from .files import atomic_write_text
 from .runner import LoopResult, StopFlag, interrupts, run_loop
 
@@ -172,11 +173,11 @@ def _close(run_dir: Path, meta: dict, built: Built, sinks: list, result: LoopRes
             problems.append(f"{type(s).__name__}: {exc}")
         problems.extend(getattr(s, "problems", []))
     parquet = sinks[0]
-    finalize = getattr(built.controller, "finalize", None)
+    has_artifacts = hasattr(built.controller, "weights_history") and hasattr(built.controller, "models")
     artifacts = {}
-    if finalize is not None and result.status != "failed":
+    if has_artifacts and result.status != "failed":
         try:
-            artifacts = finalize(run_dir=run_dir, run_id=meta["run_id"]) or {}
+            artifacts = write_artifacts(built.controller, run_dir=run_dir, run_id=meta["run_id"])
         except SmaexpError:
             raise
         except Exception as exc:  # noqa: BLE001

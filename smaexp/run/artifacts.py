@@ -1,4 +1,5 @@
-"""What an inverse controller leaves in its run folder (called from ``finalize``).
+"""What an adaptive controller leaves in its run folder, written by the session after the loop
+(the controllers themselves do no I/O: they hand over ``weights_history()`` and ``models()``).
 
 - ``weights.parquet``: the weights' trajectory, *wide* format: column ``t`` (s, run time of the
   copy, every ``outputs.weights_every_s``) and one float64 column per weight. KP: ``theta_i_j``
