@@ -178,7 +178,14 @@ class _InverseBase:
         while self._next_w <= t:
             self._next_w += self._every
 
-    def _out(self, v: float, tc: float, pred: float, e: float) -> dict[str, float]:
+    def _finish(self, t: float, tc: float, T: float, dt: float, pred: float, e: float) -> dict[str, float]:
+        """The end of every step: clip the command, run the inner temperature PID, record the
+        weights when due, and return the step's channels."""
+        tc = self._clip_cmd(tc)
+        v = self.temp_pid.voltage(tc, T, dt)
+        self._t_last = t
+        if t >= self._next_w - 1e-9:
+            self._record(t, pred)
         pid = self.temp_pid.pid
         kp_, ki_, kd_ = self._pk
         return {"voltage": v, "temperature_cmd": tc, "model_prediction": pred,
@@ -318,15 +325,8 @@ class InverseKPController(_InverseBase):
             e = T - pred
         self._errors.append(e)
         self._inside.append(self._alo <= d <= self._ahi)
-        if self.mode == "track":
-            tc = self._clip_cmd(self._cmd.step(reference))
-        else:
-            tc = self._clip_cmd(reference)
-        v = self.temp_pid.voltage(tc, T, dt)
-        self._t_last = t
-        if t >= self._next_w - 1e-9:
-            self._record(t, pred)
-        return self._out(v, tc, pred, e)
+        return self._finish(t, self._cmd.step(reference) if self.mode == "track" else reference,
+                            T, dt, pred, e)
 
 
 class InverseGloMapController(_InverseBase):
@@ -478,14 +478,9 @@ class InverseGloMapController(_InverseBase):
             tc = self._predict1(m, reference)
             if self._lead:
                 tc += self._lead * self._predict1(rm, self._dr)
-            tc = self._clip_cmd(tc)
         else:
-            tc = self._clip_cmd(reference)
-        v = self.temp_pid.voltage(tc, T, dt)
-        self._t_last = t
-        if t >= self._next_w - 1e-9:
-            self._record(t, pred)
-        out = self._out(v, tc, pred, e)
+            tc = reference
+        out = self._finish(t, tc, T, dt, pred, e)
         out["rate_model_error"] = er
         return out
 

@@ -43,6 +43,7 @@ from functools import lru_cache
 import numpy as np
 
 from smaexp.errors import SpecError
+from smaexp.models import _checks
 from smaexp.models import _kernels as _k
 
 __all__ = ["GloMapModel", "glomap_weight", "glomap_basis", "glomap_basis_exact"]
@@ -166,14 +167,7 @@ class GloMapModel:
             raise SpecError(f"thesis_form (eq. 37) is the single-element network; got n_elements={ne} "
                             "(use the general form for several elements)", key="thesis_form")
         self.basis_ = np.ascontiguousarray(glomap_basis(self.degree))
-        try:
-            lo, hi = (float(v) for v in self.input_range)
-        except (TypeError, ValueError):
-            raise SpecError(f"input_range must be two numbers (x_min, x_max), got "
-                            f"{self.input_range!r}", key="input_range") from None
-        if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
-            raise SpecError(f"input_range must be finite with x_min < x_max, got "
-                            f"{self.input_range!r}", key="input_range")
+        lo, hi = _checks.input_range(self.input_range, "x")
         self._lo = lo
         self._inv_h = int(ne) / (hi - lo)
         self._ne = int(ne)

@@ -37,6 +37,7 @@ from typing import Callable
 import numpy as np
 
 from smaexp.errors import SpecError
+from smaexp.models import _checks
 from smaexp.models import _kernels as _k
 
 __all__ = [
@@ -300,14 +301,7 @@ class KPModel:
         K = self.K
         if isinstance(K, bool) or not isinstance(K, (int, np.integer)) or K < 2:
             raise SpecError(f"K must be an integer >= 2, got {K!r}", key="K")
-        try:
-            lo, hi = (float(v) for v in self.input_range)
-        except (TypeError, ValueError):
-            raise SpecError(f"input_range must be two numbers (u_min, u_max), got "
-                            f"{self.input_range!r}", key="input_range") from None
-        if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
-            raise SpecError(f"input_range must be finite with u_min < u_max, got "
-                            f"{self.input_range!r}", key="input_range")
+        lo, hi = _checks.input_range(self.input_range, "u")
         if self.a is not None:
             a = float(self.a)
             if not (math.isfinite(a) and a > 0):
