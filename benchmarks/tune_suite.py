@@ -200,11 +200,10 @@ def _ident_candidate(args):
         save_model(ctrl.models()[name], f)
         fx = simulate(fixed_spec, [f"controller.model_file={f}"])
         fc = fx["controller"]
-        e = fc.identification_errors()
+        pred_rms = fc.identification_rms()
         tracks = [score(s, [f"controller.model_file={f}", "controller.adapt=false"], settle)
                   for s in track_specs]
-    e = e[np.isfinite(e)]
-    pred = float(np.sqrt(np.mean(e * e))) if e.size else math.inf
+    pred = pred_rms if math.isfinite(pred_rms) else math.inf
     return ident_over, pred, [(t["rms"], t["max"]) for t in tracks]
 
 

@@ -71,11 +71,9 @@ def test_identification_adapts(make):
     w1 = ctrl.weight_vector()
     assert np.all(np.isfinite(w1))
     assert np.max(np.abs(w1 - w0)) > 1.0  # deg C scale: the weights moved
-    e = ctrl.identification_errors()
-    n = e.size // 4
-    first, last = e[:n], e[-n:]
-    rms = lambda x: float(np.sqrt(np.nanmean(x * x)))  # noqa: E731
-    assert rms(last) < 0.3 * rms(first)
+    first = ctrl.identification_rms(span=(0.0, 15.0))
+    last = ctrl.identification_rms(last_s=15.0)
+    assert last < 0.3 * first
     # the recorded trajectory: every 0.1 s, t = 0, 0.1, ...
     tw, W, names = ctrl.weights_history()
     assert len(names) == W.shape[1] == w1.size
@@ -143,28 +141,39 @@ def test_nan_measurement_does_not_reach_the_weights(make, bad):
 
 # -- the two KP memories --------------------------------------------------------------------------
 
-def test_kp_two_memories_follow_reference_and_measurement_with_shared_weights():
+@pytest.mark.parametrize("history", ["wire", "reference"])
+def test_kp_two_memories_follow_their_histories_with_shared_weights(history):
+    """The identification memory's state depends on the measured displacements alone; the
+    command memory's on the wire's history then the reference (``wire``: the memory fed
+    d_0..d_k and then r_k) or on the references alone (``reference``); both read the one
+    weight matrix. Oracle: fresh memories fed those sequences from the reset state."""
     ctrl = kp_ctrl(gamma=10.0, bounds="eq29", model=KPModel(K=10, input_range=(0.0, 18.0),
                                                             theta_init="eq28"),
-                   ambient_c=-1e9, max_temperature_cmd_c=1e9)
+                   ambient_c=-1e9, max_temperature_cmd_c=1e9, command_history=history)
     rng = np.random.default_rng(5)
     dt = 1e-3
-    ref = 8 + 6 * np.sin(np.arange(400) * 0.03)
-    dis = 8 + 7 * np.sin(np.arange(400) * 0.021 + 1.0) + rng.normal(0, 0.05, 400)
-    tem = 60 + 10 * np.cos(np.arange(400) * 0.02)
-    m_ref = KPModel(K=10, input_range=(0.0, 18.0)).init_weights().new_memory()
-    m_dis = KPModel(K=10, input_range=(0.0, 18.0)).init_weights().new_memory()
-    for k in range(400):
+    n = 300
+    ref = 8 + 6 * np.sin(np.arange(n) * 0.03)
+    dis = 8 + 7 * np.sin(np.arange(n) * 0.021 + 1.0) + rng.normal(0, 0.05, n)
+    tem = 60 + 10 * np.cos(np.arange(n) * 0.02)
+    fresh = KPModel(K=10, input_range=(0.0, 18.0)).init_weights()
+    m_ref = fresh.new_memory()
+    m_dis = fresh.new_memory()
+    for k in range(n):
         cmd = ctrl.step(k * dt, ref[k], {"displacement": dis[k], "temperature": tem[k]}, dt)
         m_ref.step(ref[k])
         m_dis.step(dis[k])
-        # memory states depend on their own input sequence only
-        np.testing.assert_array_equal(ctrl.command_memory.kappa, m_ref.kappa)
         np.testing.assert_array_equal(ctrl.identification_memory.kappa, m_dis.kappa)
-        # both read the one weight matrix: the command is theta . kappa_ref after the update
+        if history == "wire":
+            m_cmd = fresh.new_memory()
+            for x in np.r_[dis[:k + 1], ref[k]]:
+                m_cmd.step(x)
+        else:
+            m_cmd = m_ref
+        np.testing.assert_array_equal(ctrl.command_memory.kappa, m_cmd.kappa)
+        # both read the one weight matrix: the command is theta . kappa_cmd after the update
         th = ctrl.model.theta_
-        assert cmd["temperature_cmd"] == pytest.approx(ctrl.command_memory.output(), abs=1e-9)
-        assert cmd["temperature_cmd"] == pytest.approx(float(np.sum(th * m_ref.kappa)), abs=1e-9)
+        assert cmd["temperature_cmd"] == pytest.approx(float(np.sum(th * m_cmd.kappa)), abs=1e-9)
         assert ctrl.identification_memory.output() == pytest.approx(
             float(np.sum(th * m_dis.kappa)), abs=1e-9)
     assert ctrl.command_memory.last_input == ref[-1]
@@ -182,7 +191,7 @@ def test_reset_restores_initial_weights_and_memories():
     ctrl.reset()
     np.testing.assert_array_equal(ctrl.weight_vector(), w0)
     assert not ctrl.command_memory.kappa.any() and not ctrl.identification_memory.kappa.any()
-    assert ctrl.identification_errors().size == 0
+    assert math.isnan(ctrl.identification_rms())
 
 
 def test_fixed_model_does_not_adapt_but_predicts():
@@ -251,18 +260,27 @@ def test_kp_run_artifacts_and_fixed_model_reproduces_prediction(tmp_path):
 
     # a fixed run from the saved file: same reference -> exactly the model's own prediction
     (tmp_path / "m.json").write_text((src.run_dir / art["inverse_kp"]).read_text())
-    fixed = run_spec(tmp_path, "fixed", "inverse_kp", "  model_file: m.json\n  adapt: false", data)
+    fixed = run_spec(tmp_path, "fixed", "inverse_kp", "  model_file: m.json\n  adapt: false\n"
+                     "  command_history: reference", data)
     df = pd.read_parquet(fixed.run_dir / "signals.parquet")
     amb = SimulatedWire().ambient_c
     expect = np.clip(model.predict(df["reference"].to_numpy()), amb, 100.0)
     np.testing.assert_array_equal(df["temperature_cmd"].to_numpy(), expect)
+    # the default command history is the wire's: the model fed the measured displacements
+    # up to row k, then the reference r_k
+    wire = run_spec(tmp_path, "wire", "inverse_kp", "  model_file: m.json\n  adapt: false", data)
+    dw = pd.read_parquet(wire.run_dir / "signals.parquet")
+    d, r = dw["displacement"].to_numpy(), dw["reference"].to_numpy()
+    for k in range(0, len(dw), 97):
+        want = np.clip(model.predict(np.r_[d[:k + 1], r[k]])[-1], amb, 100.0)
+        assert dw["temperature_cmd"].iloc[k] == want
     _, prov2 = load_model(fixed.run_dir / "models/inverse_kp.json")
     assert prov2["method"] == "fixed" and prov2["source_runs"] == [fixed.run_id, src.run_id]
 
     # and a fixed run from the fixed run's file reproduces the fixed run bit for bit
     (tmp_path / "m2.json").write_text((fixed.run_dir / "models/inverse_kp.json").read_text())
-    again = run_spec(tmp_path, "again", "inverse_kp", "  model_file: m2.json\n  adapt: false",
-                     data)
+    again = run_spec(tmp_path, "again", "inverse_kp", "  model_file: m2.json\n  adapt: false\n"
+                     "  command_history: reference", data)
     df2 = pd.read_parquet(again.run_dir / "signals.parquet")
     np.testing.assert_array_equal(df2["temperature_cmd"].to_numpy(),
                                   df["temperature_cmd"].to_numpy())

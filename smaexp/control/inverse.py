@@ -15,8 +15,7 @@ hysteresis model is ever needed.
   is driven by the measured displacement and its a-priori error against the measured
   temperature drives the normalized gradient law with projection, eqs. (25)-(26) (the
   projection is per-weight clipping to ``bounds``; Ch. VI-A uses theta >= 0, gamma = 10,
-  K = 10, a from eq. (43), input range 0-18 mm); the *command* memory is driven by the
-  reference and gives T_cmd, eq. (17).
+  K = 10, a from eq. (43), input range 0-18 mm); the *command* memory gives T_cmd, eq. (17).
 - :class:`InverseGloMapController` -- the GLO-MAP inverse network (Ch. V-E..F, eqs. (35)-(42)):
   ``g11`` maps displacement to temperature (eq. (41), input scaled by 15 mm = the thesis's
   1.5 cm, Gamma = 10 I) and gives T_cmd = g11(r); ``g12`` maps the displacement rate to the
@@ -27,6 +26,32 @@ hysteresis model is ever needed.
   Fig. 24 notes that g12 follows the rate poorly and that "the main interest is the
   displacement". Rates are differentiated from samples and smoothed by a first-order filter
   (``rate_tau_s``) because a 1 kHz difference of the LVDT noise is hundreds of mm/s.
+
+The command memory (KP). A KP model's output depends on its input's history, so the
+temperature that gives a displacement r depends on the history the model is advanced from.
+The thesis is silent on which history that is: Fig. 20 shows only the reference entering the
+model, and Ch. V-D says "temperature prediction with respect to the input of a desired
+displacement is obtained from the direct inverse model". Driving the command memory with the
+reference alone (``command_history="reference"``, Fig. 20 read literally) makes the model
+believe the wire has followed the reference: at t = 0 as if it had risen to r(0), and after
+any tracking error, e.g. an overshoot to full stroke, it stays on the heating branch while the
+wire needs the cooling branch to come back (the runaways of issue 9). Our default
+(``command_history="wire"``) relies on what the model *is* (a map from the displacement
+history to the temperature, eqs. (15)-(17)) and on the wiping-out property of Preisach-type
+operators (Ch. III-IV: the state after a monotone move depends only on the history's dominant
+extrema): every step the command memory takes the identification memory's state, i.e. the
+history of the *measured* displacement from the wire's state at t = 0 (the cold wire at its
+lower stop reads ~0 mm, so the first sample puts the memory where the wire is), and is advanced
+from there to the reference::
+
+    T_cmd = H^-1(r | the wire's history)      (a copy of the identification memory, stepped to r)
+
+so the command is always consistent with the wire: below the wire's displacement it follows
+the descending path from where the wire is, above it the ascending one. When the wire sits at
+r, T_cmd is the model's own prediction of the present temperature (no correction needed).
+The alternatives we measured (filtering the LVDT noise that drives the copy; keeping the
+reference-driven memory and re-synchronising it only when it diverges from the wire) are in
+experiments/thesis/README.md (tuning log). GLO-MAP is memoryless (eq. (41)): no such choice.
 
 Modes. ``mode="track"`` (default): the reference is a displacement (mm) and the model gives
 T_cmd. ``mode="identify"``: the reference *is* the temperature command (deg C) and the model
@@ -67,159 +92,20 @@ from typing import Mapping
 
 import numpy as np
 
+from smaexp.control.inverse_base import MODES, InverseBase
 from smaexp.control.pid import TemperaturePID
 from smaexp.errors import SpecError
 from smaexp.models.glomap import GloMapModel
 from smaexp.models.kp import KPModel, kp_bounds
 from smaexp.protocols import Channel
 
-__all__ = ["InverseKPController", "InverseGloMapController", "MODES"]
+__all__ = ["InverseKPController", "InverseGloMapController", "MODES", "COMMAND_HISTORIES"]
 
-MODES = ("track", "identify")
-
-_COMMON_CHANNELS = (
-    Channel("temperature_cmd", "degC", "command",
-            "temperature command of the inverse model to the inner PID loop"),
-    Channel("model_prediction", "degC", "internal",
-            "inverse model's temperature for the measured displacement (a priori)"),
-    Channel("model_error", "degC", "internal",
-            "identification error: measured minus predicted temperature (a priori; NaN if skipped)"),
-)
+#: where the KP command memory's history comes from (see the module docstring)
+COMMAND_HISTORIES = ("wire", "reference")
 
 
-class _InverseBase:
-    """What both inverse controllers share: the inner temperature loop, the command clip,
-    the weight recording and the identification-error log."""
-
-    kind = ""
-    _extra_channels: tuple[Channel, ...] = ()
-
-    def _init_common(self, temp_pid, adapt, mode, ambient_c, max_temperature_cmd_c,
-                     weights_every_s, adapt_range, model_source) -> None:
-        self.adapt_range = adapt_range
-        if adapt_range is None:
-            self._alo, self._ahi = -math.inf, math.inf
-        else:
-            try:
-                self._alo, self._ahi = (float(v) for v in adapt_range)
-            except (TypeError, ValueError):
-                raise SpecError(f"adapt_range must be (d_min, d_max) in mm, got {adapt_range!r}",
-                                key="adapt_range_mm") from None
-            if not self._alo < self._ahi:
-                raise SpecError(f"adapt_range must have d_min < d_max, got {adapt_range!r}",
-                                key="adapt_range_mm")
-        self.temp_pid = temp_pid
-        self.adapt = adapt
-        self.mode = mode
-        self.ambient_c = ambient_c
-        self.max_temperature_cmd_c = max_temperature_cmd_c
-        self.weights_every_s = weights_every_s
-        self.model_source = model_source
-        if self.temp_pid is None:
-            self.temp_pid = TemperaturePID(kp=1.6, ki=0.5, prefix="temp_pid")
-        if not isinstance(self.temp_pid, TemperaturePID):
-            raise SpecError(f"temp_pid must be a TemperaturePID, got {type(temp_pid).__name__}",
-                            key="temp_pid")
-        if mode not in MODES:
-            raise SpecError(f"mode must be one of {', '.join(MODES)}, got {mode!r}", key="mode")
-        lo, hi = float(ambient_c), float(max_temperature_cmd_c)
-        if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
-            raise SpecError(f"need a finite ambient_c < max_temperature_cmd_c, got {ambient_c!r}"
-                            f" and {max_temperature_cmd_c!r}", key="max_temperature_cmd_c")
-        every = float(weights_every_s)
-        if not (math.isfinite(every) and every > 0):
-            raise SpecError(f"weights_every_s must be > 0 s, got {weights_every_s!r}",
-                            key="weights_every_s")
-        self._t_lo, self._t_hi = lo, hi
-        self._every = every
-        self._viewer = None
-        self.channels = (*_COMMON_CHANNELS, *self._extra_channels, *self.temp_pid.channels)
-        pk = self.temp_pid._keys
-        self._pk = pk
-
-    # -- protocol hooks ------------------------------------------------------------------------
-
-    def attach_viewer(self, sink) -> None:
-        """Send the weights to ``sink.write_model(t, weights, prediction)`` as they are
-        recorded (every ``weights_every_s``)."""
-        self._viewer = sink if hasattr(sink, "write_model") else None
-
-    def _reset_common(self) -> None:
-        self.temp_pid.reset()
-        self._tc_last = self._t_lo
-        self._next_w = 0.0
-        self._w_t: list[float] = []
-        self._w_rows: list[np.ndarray] = []
-        self._errors: list[float] = []
-        self._inside: list[bool] = []
-        self._t_last = 0.0
-
-    def _gate(self, d: float) -> bool:
-        """Whether this sample may adapt: the displacement is inside ``adapt_range``."""
-        return self._alo <= d <= self._ahi
-
-    def _clip_cmd(self, tc: float) -> float:
-        if tc - tc != 0.0:  # NaN or inf: hold the last command
-            return self._tc_last
-        if tc < self._t_lo:
-            tc = self._t_lo
-        elif tc > self._t_hi:
-            tc = self._t_hi
-        self._tc_last = tc
-        return tc
-
-    def _record(self, t: float, prediction: float) -> None:
-        self._w_t.append(t)
-        self._w_rows.append(self.weight_vector())
-        if self._viewer is not None:
-            self._viewer.write_model(t, self.weight_matrix(),
-                                     prediction if prediction == prediction else None)
-        self._next_w += self._every
-        while self._next_w <= t:
-            self._next_w += self._every
-
-    def _finish(self, t: float, tc: float, T: float, dt: float, pred: float, e: float) -> dict[str, float]:
-        """The end of every step: clip the command, run the inner temperature PID, record the
-        weights when due, and return the step's channels."""
-        tc = self._clip_cmd(tc)
-        v = self.temp_pid.voltage(tc, T, dt)
-        self._t_last = t
-        if t >= self._next_w - 1e-9:
-            self._record(t, pred)
-        pid = self.temp_pid.pid
-        kp_, ki_, kd_ = self._pk
-        return {"voltage": v, "temperature_cmd": tc, "model_prediction": pred,
-                "model_error": e, kp_: pid.p, ki_: pid.i, kd_: pid.d}
-
-    # -- results -------------------------------------------------------------------------------
-
-    def weights_history(self) -> tuple[np.ndarray, np.ndarray, list[str]]:
-        """``(t, W, names)``: recording times (s), one row of weights per time, column names."""
-        names = self.weight_names()
-        if not self._w_t:
-            return np.zeros(0), np.zeros((0, len(names))), names
-        return np.asarray(self._w_t), np.vstack(self._w_rows), names
-
-    def identification_errors(self) -> np.ndarray:
-        """The a-priori identification errors of every step so far (deg C, NaN where skipped)."""
-        return np.asarray(self._errors, dtype=float)
-
-    def identification_rms(self, last_s: float | None = None, in_window: bool = False) -> float:
-        """RMS of the finite a-priori identification errors (deg C), over the whole run or its
-        last ``last_s`` seconds, and with ``in_window`` only where the measured displacement
-        was inside ``adapt_range``; NaN if there are none."""
-        e = self.identification_errors()
-        if in_window:
-            e = np.where(np.asarray(self._inside, dtype=bool), e, np.nan)
-        if last_s is not None and e.size and self._t_last > 0:
-            dt = self._t_last / max(e.size - 1, 1)
-            n = int(round(last_s / dt)) if dt > 0 else e.size
-            e = e[-max(n, 1):]
-        e = e[np.isfinite(e)]
-        return float(np.sqrt(np.mean(e * e))) if e.size else math.nan
-
-
-class InverseKPController(_InverseBase):
+class InverseKPController(InverseBase):
     """Adaptive (or fixed) direct inverse KP controller, Ch. V-D and VI-A (Figs. 19-20).
 
     Parameters
@@ -233,6 +119,9 @@ class InverseKPController(_InverseBase):
     bounds : str or (lower, upper)
         Projection bounds of eq. (26): ``"nonnegative"`` (Ch. VI-A: theta >= 0), ``"eq29"``
         (diagonal >= 0, off-diagonal <= -0.01), ``"none"``, or a pair of K x K arrays/scalars.
+        With ``adapt``, the initial weights are projected onto these bounds when the
+        controller is built (DESIGN.md section 5), so the first command already comes from
+        the weights the law will use; a fixed model (``adapt=False``) is used as given.
     adapt : bool
         True: adapt online; False: fixed weights (identification memory still predicts).
     temp_pid : TemperaturePID
@@ -249,6 +138,11 @@ class InverseKPController(_InverseBase):
     model_source : dict or None
         Where the initial model came from (e.g. ``{"model_file": path, "source_runs": [...]}``),
         copied into the saved model's provenance.
+    command_history : "wire" or "reference"
+        Where the command memory's history comes from (module docstring, "The command
+        memory"): ``"wire"`` (default) copies the identification memory, driven by the
+        measured displacement, and advances it to the reference, T_cmd = H^-1(r | the wire's
+        history); ``"reference"`` drives it with the reference alone (Fig. 20 read literally).
     """
 
     kind = "kp"
@@ -258,10 +152,14 @@ class InverseKPController(_InverseBase):
                  mode: str = "track", ambient_c: float = 20.0,
                  max_temperature_cmd_c: float = 100.0, weights_every_s: float = 0.1,
                  adapt_range: tuple[float, float] | None = None,
-                 model_source: dict | None = None):
+                 model_source: dict | None = None, command_history: str = "wire"):
         self.model = model
         self.gamma = gamma
         self.bounds = bounds
+        self.command_history = command_history
+        if command_history not in COMMAND_HISTORIES:
+            raise SpecError(f"command_history must be one of {', '.join(COMMAND_HISTORIES)}, "
+                            f"got {command_history!r}", key="command_history")
         if not isinstance(model, KPModel):
             raise SpecError(f"model must be a KPModel, got {type(model).__name__}", key="model")
         g = float(gamma)
@@ -275,6 +173,9 @@ class InverseKPController(_InverseBase):
             lo, hi = bounds
         self._lo, self._hi = model._bounds(lo, hi)  # validated, cached arrays
         self._gamma = g
+        if adapt:  # the law's a-priori bounds hold from the first command on (DESIGN 5)
+            model.project(self._lo, self._hi)
+        self._wire = command_history == "wire"
         self._theta0 = model.theta_.copy()
         self._iu = np.triu_indices(K)
         self._id = model.new_memory()
@@ -290,8 +191,9 @@ class InverseKPController(_InverseBase):
 
     @property
     def command_memory(self):
-        """The memory driven by the reference; gives the temperature command (shares the
-        weights)."""
+        """The memory that gives the temperature command (shares the weights): the wire's
+        history advanced to the reference, or (``command_history="reference"``) the
+        reference's own history."""
         return self._cmd
 
     def models(self) -> dict[str, KPModel]:
@@ -315,21 +217,29 @@ class InverseKPController(_InverseBase):
         self._reset_common()
 
     def step(self, t: float, reference: float, meas: Mapping[str, float], dt: float) -> dict[str, float]:
-        d = meas["displacement"]
         T = meas["temperature"]
+        tc, pred, e = self._model_step(t, reference, meas["displacement"], T, dt)
+        return self._finish(t, tc, T, dt, pred, e)
+
+    def _model_step(self, t: float, reference: float, d: float, T: float, dt: float):
+        """Identification (eqs. (25)-(26)) from the measured pair, then the model's command
+        (unclipped; in identify mode the reference). Returns ``(T_cmd, prediction, error)``."""
         if self.adapt and self._gate(d):
             e = self._id.adapt_step(d, T, dt, self._gamma, self._lo, self._hi)
             pred = T - e if e == e else self._id.output()
         else:
             pred = self._id.step(d)
             e = T - pred
-        self._errors.append(e)
-        self._inside.append(self._alo <= d <= self._ahi)
-        return self._finish(t, self._cmd.step(reference) if self.mode == "track" else reference,
-                            T, dt, pred, e)
+        self._log_error(t, e, d)
+        if self.mode != "track":
+            return reference, pred, e
+        cmd = self._cmd
+        if self._wire:
+            cmd.copy_from(self._id)
+        return cmd.step(reference), pred, e
 
 
-class InverseGloMapController(_InverseBase):
+class InverseGloMapController(InverseBase):
     """Adaptive (or fixed) GLO-MAP inverse controller, Ch. V-E..F and VI-B.
 
     Parameters
@@ -462,8 +372,7 @@ class InverseGloMapController(_InverseBase):
         else:
             pred = self._predict1(m, d)
             e = T - pred
-        self._errors.append(e)
-        self._inside.append(self._alo <= d <= self._ahi)
+        self._log_error(t, e, d)
         er = math.nan
         rm = self.rate_model
         if rm is not None:

@@ -127,6 +127,12 @@ class PID:
             self._bump_to = u0
             self.output = u0
 
+    def set_limits(self, lo: float, hi: float) -> None:
+        """Move the output limits (fast path, no checks; ``lo < hi``), e.g. to the headroom a
+        feed-forward term leaves, so that the anti-windup sees the limits that really bind."""
+        self._lo = lo
+        self._hi = hi
+
     def update(self, setpoint: float, measurement: float, dt: float) -> float:
         """Advance by ``dt`` seconds (> 0) and return the new output (finite, within limits)."""
         e = setpoint - measurement

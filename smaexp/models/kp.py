@@ -239,6 +239,14 @@ class KPMemory:
         self._kappa[...] = 0.0
         self._state[0] = -np.inf
 
+    def copy_from(self, other: "KPMemory") -> None:
+        """Take ``other``'s state (kappa and last input; both memories must belong to models
+        of the same K). The inverse controller's command memory does this every step: the
+        command is the model advanced from the *wire's* history (the identification memory)
+        to the reference."""
+        np.copyto(self._kappa, other._kappa)
+        self._state[0] = other._state[0]
+
     def step(self, u: float) -> float:
         """Advance the memory with input ``u`` and return the model output (eq. (17)) with the
         model's current weights. A non-finite ``u`` returns NaN and keeps the memory."""
@@ -365,6 +373,14 @@ class KPModel:
             raise SpecError(f"weights must be a finite {K} x {K} array, got shape {th.shape}",
                             key="theta")
         self.theta_ = np.ascontiguousarray(np.triu(th))
+        return self
+
+    def project(self, lower=None, upper=None) -> "KPModel":
+        """Clip ``theta_`` onto ``[lower, upper]`` (scalars or K x K arrays, None = unbounded):
+        the projection of eq. (26) applied to the weights as they are. Returns self."""
+        self._ready()
+        lo, hi = self._bounds(lower, upper)
+        _k._project(self.theta_, lo, hi)
         return self
 
     def _bounds(self, lower, upper) -> tuple[np.ndarray, np.ndarray]:

@@ -310,6 +310,80 @@ class MartensiteHysteresis:
             k = (self._xi - self._xs[-1]) / d if d != 0.0 else 0.0
         return abs(k * self._branch_slope(heating, u))
 
+    # -- probes (non-mutating): what a move from the present state would do -----------------
+    #
+    # Both walk the curves a monotone move from the present state would follow (the current
+    # curve, or after a reversal the curve from the present point back to the stack top; then,
+    # each time a target is passed, the outer curve, exactly as ``update`` wipes the stack),
+    # without touching the state. Used by the perfect-inverse controller and the error budget.
+
+    def _segments(self, heating: bool):
+        """Curves ``(u_top, xi_top, u_target, xi_target)`` of a monotone move in ``heating``
+        direction from the present state, innermost first (effective temperatures)."""
+        ts, xs = self._ts, self._xs
+        if heating == (self._dir > 0):
+            i = len(ts) - 1
+            top = (ts[i], xs[i])
+        else:  # a reversal: the new curve starts here and heads back to the stack top
+            i = len(ts)
+            top = (self._u, self._xi)
+        while True:
+            yield top[0], top[1], ts[i - 1], xs[i - 1]
+            i -= 2
+            top = (ts[i], xs[i])
+
+    def probe(self, temperature_c: float) -> float:
+        """The martensite fraction ``update(temperature_c)`` would return from the present
+        state (bit for bit), without changing the state."""
+        u = temperature_c - self._shift
+        du = u - self._u
+        if du == 0.0 or u != u:
+            return self._xi
+        heating = du > 0.0
+        for us, xs, tp, xp in self._segments(heating):
+            if (u >= tp) if heating else (u <= tp):
+                continue  # this curve's target is passed: wiped out, continue outside
+            bs = self._branch(heating, us)
+            bp = self._branch(heating, tp)
+            d = bs - bp
+            k = (xs - xp) / d if d != 0.0 else 0.0
+            xi = xp + k * (self._branch(heating, u) - bp)
+            return 0.0 if xi < 0.0 else (1.0 if xi > 1.0 else xi)
+        raise AssertionError("unreachable: the virtual end points are never passed")
+
+    def temperature_for(self, xi_target: float) -> float:
+        """The temperature (deg C) at which a monotone move from the present state first
+        reaches martensite fraction ``xi_target`` (clipped to [0, 1]): the perfect inverse of
+        the wire's hysteresis from its present state. Heating lowers xi, cooling raises it;
+        ``xi_target`` equal to the present xi gives the present temperature. Where a curve is
+        flat (a dead zone, e.g. just after a reversal) the answer is the nearest temperature,
+        the end of the flat part. Fully austenite (0) is reached at Af, fully martensite (1)
+        at Mf (or the present temperature if already there)."""
+        x = min(max(float(xi_target), 0.0), 1.0)
+        xi0 = self._xi
+        if x == xi0 or x != x:
+            return self._u + self._shift
+        heating = x < xi0
+        start = self._u
+        for us, xs, tp, xp in self._segments(heating):
+            if (x < xp) if heating else (x > xp):
+                start = tp  # not reached on this curve: continue on the outer one
+                continue
+            bs = self._branch(heating, us)
+            bp = self._branch(heating, tp)
+            d = bs - bp
+            if d == 0.0 or xs == xp:  # flat: reached where the curve starts
+                return start + self._shift
+            b = bp + (x - xp) * d / (xs - xp)
+            c = min(max(2.0 * b - 1.0, -1.0), 1.0)
+            if heating:
+                u = self._as + math.acos(c) / self._ah
+            else:
+                u = self._mf + math.acos(c) / self._am
+            u = max(u, start) if heating else min(u, start)
+            return u + self._shift
+        raise AssertionError("unreachable: xi_target in [0, 1] is reached on the major curve")
+
 
 @dataclass(frozen=True)
 class StrokeParams:

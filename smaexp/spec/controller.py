@@ -8,7 +8,9 @@ from pydantic import Field, model_validator
 
 from ..control import pid
 from .base import Section
-from .controller_inverse import IdentifyGloMapCtrl, IdentifyKPCtrl, InverseGloMapCtrl, InverseKPCtrl
+from .controller_inverse import (IdentifyGloMapCtrl, IdentifyKPCtrl, InverseGloMapCtrl, InverseKPCtrl,
+                                 OracleCtrl)
+from .controller_kp_pi import InverseKPPICtrl
 
 
 class _Ctrl(Section):
@@ -62,5 +64,6 @@ class OpenLoopCtrl(_Ctrl):
     reference_unit = "V"
 
 
-Controller = Annotated[Union[DisplacementPIDCtrl, TemperaturePIDCtrl, OpenLoopCtrl, InverseKPCtrl, InverseGloMapCtrl, IdentifyKPCtrl, IdentifyGloMapCtrl],
+Controller = Annotated[Union[DisplacementPIDCtrl, TemperaturePIDCtrl, OpenLoopCtrl, InverseKPCtrl, InverseGloMapCtrl, IdentifyKPCtrl, IdentifyGloMapCtrl,
+                             OracleCtrl, InverseKPPICtrl],
                        Field(discriminator="kind")]

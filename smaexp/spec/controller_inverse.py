@@ -28,6 +28,7 @@ from typing import ClassVar, Literal, Optional
 from pydantic import Field, model_validator
 
 from ..control import inverse
+from ..control.oracle import OracleInverseController, WireTruth
 from ..control.pid import TemperaturePID
 from ..errors import ModelFileError, SmaexpError
 from ..models.files import load_model
@@ -36,7 +37,7 @@ from ..models.kp import KPModel
 from .base import Section
 
 __all__ = ["TempPIDSection", "InverseKPCtrl", "InverseGloMapCtrl", "IdentifyKPCtrl",
-           "IdentifyGloMapCtrl"]
+           "IdentifyGloMapCtrl", "OracleCtrl"]
 
 
 class TempPIDSection(Section):
@@ -132,6 +133,10 @@ class _KPFields(_InverseCtrl):
     gamma: float = Field(10.0, ge=0, description="adaptation gain, eq. (25) (Ch. VI-A: 10)")
     bounds: Literal["nonnegative", "eq29", "none"] = Field(
         "nonnegative", description="projection, eq. (26): nonnegative (Ch. VI-A), eq29, none")
+    command_history: Literal["wire", "reference"] = Field(
+        "wire", description="the command memory's history: wire = the measured displacement's "
+                            "(T_cmd = H^-1(r | wire)), reference = the reference's (Fig. 20 "
+                            "read literally)")
 
     def _fresh_model(self) -> KPModel:
         rng = tuple(self.input_range_mm) if self.input_range_mm is not None else (0.0, 18.0)
@@ -149,7 +154,8 @@ class _KPFields(_InverseCtrl):
             model, gamma=self.gamma, bounds=self.bounds, adapt=self.adapt,
             temp_pid=self.temp_pid.make(), mode=type(self).mode, ambient_c=ambient_c,
             max_temperature_cmd_c=self.max_temperature_cmd_c, weights_every_s=weights_every_s,
-            adapt_range=self.adapt_range_mm, model_source=source)
+            adapt_range=self.adapt_range_mm, model_source=source,
+            command_history=self.command_history)
 
 
 class _GloMapFields(_InverseCtrl):
@@ -224,3 +230,42 @@ class IdentifyGloMapCtrl(_GloMapFields):
     mode = "identify"
     tracks = "temperature"
     reference_unit = "degC"
+
+
+class OracleCtrl(Section):
+    """Perfect-inverse oracle (simulation only, :mod:`smaexp.control.oracle`): the temperature
+    command is the temperature at which the simulated wire's *true* hysteresis, from its
+    present state, gives the reference; same inner temperature PID as the inverse
+    controllers. Needs ``plant: {kind: simulated_wire}``: the error budget's floor."""
+    kind: Literal["inverse_oracle"]
+    tracks: ClassVar[str] = "displacement"
+    reference_unit: ClassVar[str] = "mm"
+
+    ambient_c: Optional[float] = Field(None, description="lower clip of the command (deg C); "
+                                                         "None = the plant's ambient")
+    max_temperature_cmd_c: float = Field(100.0, description="upper clip of the command (deg C)")
+    temp_pid: TempPIDSection = Field(default_factory=TempPIDSection)
+
+    @model_validator(mode="after")
+    def _check_range(self):
+        lo = 20.0 if self.ambient_c is None else self.ambient_c
+        if not lo < self.max_temperature_cmd_c:
+            raise ValueError(f"need ambient_c < max_temperature_cmd_c, got {lo} and "
+                             f"{self.max_temperature_cmd_c}")
+        return self
+
+    def make(self):
+        raise ValueError("inverse_oracle reads the simulated wire's true state: build it "
+                         "with its plant (make_for)")
+
+    def make_for(self, *, plant, loaded, path: tuple = ("controller",)):
+        try:
+            truth = WireTruth(plant)
+        except SmaexpError as exc:
+            raise loaded.error(f"inverse_oracle is simulation only: it {exc.message}",
+                               path + ("kind",)) from None
+        ambient = self.ambient_c
+        if ambient is None:
+            ambient = float(getattr(plant, "ambient_c", 20.0))
+        return OracleInverseController(truth, temp_pid=self.temp_pid.make(), ambient_c=ambient,
+                                       max_temperature_cmd_c=self.max_temperature_cmd_c)

@@ -1,0 +1,85 @@
+"""Spec section of the KP + PI controller (``controller: {kind: inverse_kp_pi, ...}``,
+:mod:`smaexp.control.kp_pi`): the inverse KP model's keys (as ``inverse_kp``) plus the
+position loop, the variant and the heat balance of the feed-forward."""
+
+from __future__ import annotations
+
+from typing import Literal, Optional
+
+from pydantic import Field
+
+from ..control import kp_pi
+from ..control.pid import PID
+from .base import Section
+from .controller_inverse import _KPFields
+
+__all__ = ["PositionPIDSection", "HeatBalanceSection", "InverseKPPICtrl"]
+
+
+class PositionPIDSection(Section):
+    """The position loop on e = r - d (mm): deg C per mm (cascade) or V per mm (direct)."""
+    kp: float = Field(description="per mm")
+    ki: float = Field(0.0, description="per (mm s)")
+    kd: float = Field(0.0, description="s per mm, on the measurement")
+    derivative_tau: float = Field(0.0, ge=0, description="derivative filter time constant (s)")
+
+    def make(self) -> PID:
+        return PID(kp=self.kp, ki=self.ki, kd=self.kd, derivative_tau=self.derivative_tau)
+
+
+class HeatBalanceSection(Section):
+    """Lab-known coefficients of eq. (33) for the feed-forward drive. Defaults: a 1 ft,
+    0.012 in Flexinol wire: Table 1's 0.33 ohm/in (3.96 ohm); m c = 0.120 J/K from Table 1's
+    geometry and Dynalloy's 6450 kg/m^3 and 837 J/(kg K); tau from a cooling step test on the
+    rig (``benchmarks/tune_kp_pi.py cooling``)."""
+    resistance_ohm: float = Field(0.33 * 12.0, gt=0, description="ohm (Table 1)")
+    heat_capacity_j_k: float = Field(0.1203, gt=0, description="m c, J/K (datasheet)")
+    tau_s: float = Field(5.5, gt=0, description="cooling time constant, s (step test)")
+    lead_s: float = Field(0.0, ge=0, description="weight of dT_ff/dt (s); 0 = steady state")
+    ambient_c: Optional[float] = Field(None, description="room temperature (deg C); None = "
+                                                         "the plant's ambient")
+
+
+class InverseKPPICtrl(_KPFields):
+    """KP + PI (ours): the adaptive inverse KP model as feed-forward plus a position loop."""
+    kind: Literal["inverse_kp_pi"]
+    variant: Literal["cascade", "direct"] = Field(
+        "direct", description="cascade: the position PID corrects the temperature command; "
+                              "direct: it acts on the drive beside the heat-balance drive")
+    position_pid: PositionPIDSection = Field(default_factory=lambda: PositionPIDSection(kp=1.0))
+    heat_balance: Optional[HeatBalanceSection] = Field(
+        default_factory=HeatBalanceSection, description="feed-forward drive (eq. 33); null = "
+                                                         "none (cascade only)")
+    v_min: float = Field(0.0, ge=0, description="drive range of the direct variant (V)")
+    v_max: float = Field(7.0, gt=0, description="V")
+    rate_tau_s: float = Field(0.2, gt=0, description="filter of dT_ff/dt (s)")
+    integral_deadband_mm: float = Field(0.0, ge=0, description="the position PID does not "
+                                        "integrate while |e| is below this (mm): no hunting "
+                                        "across the hysteresis gap")
+    anticipate: bool = Field(False, description="cross the hysteresis gap before the "
+                                                "reference's predicted turn (direct variant)")
+    anticipation_scale: float = Field(1.0, ge=0, description="start the crossing when the turn "
+                                      "is predicted within scale x half the crossing time")
+    rest_band_mm: float = Field(0.0, ge=0, description="a wire within this of a standing "
+                                "reference rests on the cooling side of the gap (mm); 0 = off")
+    rest_margin_c: float = Field(2.0, ge=0, description="rest this far above the cooling "
+                                 "branch (deg C)")
+
+    def _controller(self, model, *, ambient_c, weights_every_s, source):
+        hb = None
+        if self.heat_balance is not None:
+            kw = self.heat_balance.kwargs()
+            if kw["ambient_c"] is None:
+                kw["ambient_c"] = ambient_c
+            hb = kp_pi.HeatBalance(**kw)
+        return kp_pi.InverseKPPIController(
+            model, variant=self.variant, position_pid=self.position_pid.make(),
+            heat_balance=hb, v_min=self.v_min, v_max=self.v_max, rate_tau_s=self.rate_tau_s,
+            integral_deadband_mm=self.integral_deadband_mm, anticipate=self.anticipate,
+            anticipation_scale=self.anticipation_scale, rest_band_mm=self.rest_band_mm,
+            rest_margin_c=self.rest_margin_c,
+            gamma=self.gamma, bounds=self.bounds, adapt=self.adapt,
+            temp_pid=self.temp_pid.make(), mode="track", ambient_c=ambient_c,
+            max_temperature_cmd_c=self.max_temperature_cmd_c, weights_every_s=weights_every_s,
+            adapt_range=self.adapt_range_mm, model_source=source,
+            command_history=self.command_history)
