@@ -53,6 +53,16 @@ The alternatives we measured (filtering the LVDT noise that drives the copy; kee
 reference-driven memory and re-synchronising it only when it diverges from the wire) are in
 experiments/thesis/README.md (tuning log). GLO-MAP is memoryless (eq. (41)): no such choice.
 
+What theta >= 0 leaves of a least-squares start (issue 9). The first tuning started the KP
+controller from an offline least-squares fit with the eq. (29) sign structure (diagonal >= 0,
+off-diagonal <= 0: the clockwise loop this wire's inverse has) and adapted it with theta >= 0.
+The projection sets every off-diagonal weight to 0 (the K = 19 fit's sum to about -190 C), and
+a KP model with only diagonal weights is memoryless: kappa_ii = r(u - s_i) whatever the
+history, so the output is a piecewise-linear function of the present input. That controller
+was a memoryless map from r to T, not a hysteresis inverse; adaptation then grows positive
+off-diagonals only (counter-clockwise loops, the wrong way round for this wire). The re-tuned
+specs say which model they use and what the projection leaves of it (experiments/thesis/).
+
 Modes. ``mode="track"`` (default): the reference is a displacement (mm) and the model gives
 T_cmd. ``mode="identify"``: the reference *is* the temperature command (deg C) and the model
 only identifies (the Ch. VI-A identification run: a temperature-PID excitation while the
@@ -95,14 +105,13 @@ import numpy as np
 from smaexp.control.inverse_base import MODES, InverseBase
 from smaexp.control.pid import TemperaturePID
 from smaexp.errors import SpecError
-from smaexp.models.glomap import GloMapModel
 from smaexp.models.kp import KPModel, kp_bounds
-from smaexp.protocols import Channel
 
 __all__ = ["InverseKPController", "InverseGloMapController", "MODES", "COMMAND_HISTORIES"]
 
 #: where the KP command memory's history comes from (see the module docstring)
 COMMAND_HISTORIES = ("wire", "reference")
+
 
 
 class InverseKPController(InverseBase):
@@ -239,163 +248,4 @@ class InverseKPController(InverseBase):
         return cmd.step(reference), pred, e
 
 
-class InverseGloMapController(InverseBase):
-    """Adaptive (or fixed) GLO-MAP inverse controller, Ch. V-E..F and VI-B.
-
-    Parameters
-    ----------
-    model : GloMapModel
-        g11 of eq. (41): displacement (mm) -> temperature (deg C). Thesis case:
-        ``GloMapModel(n_elements=1, degree=3, input_range=(0, 15), thesis_form=True)``.
-    rate_model : GloMapModel or None
-        g12 of eq. (42): displacement rate (mm/s) -> temperature rate (deg C/s); None = no
-        rate model. Thesis case: same network with ``input_range=(-100, 100)`` (see below).
-    gain, rate_gain : float
-        Gamma = gain I of eq. (40) for g11 and g12 (thesis: 10 and 0.15), >= 0.
-    rate_lead_s : float
-        Feed-forward lead (s, >= 0): ``T_cmd = g11(r) + rate_lead_s g12(dr/dt)``; 0 = the rate
-        model identifies only (default).
-    rate_tau_s : float
-        Time constant (s, > 0) of the first-order filter on the sampled rates (measured
-        displacement and temperature, and the reference).
-    adapt, temp_pid, mode, ambient_c, max_temperature_cmd_c, weights_every_s, adapt_range,
-    model_source :
-        As for :class:`InverseKPController`.
-
-    Rate scaling: the thesis divides the rate by 10 (cm/s), i.e. 100 mm/s, into its [0, 1)
-    element; a rate is signed, so our default rate range is [-100, 100] mm/s (inputs outside
-    are clipped by the network).
-    """
-
-    kind = "glomap"
-    _extra_channels = (
-        Channel("rate_model_error", "degC/s", "internal",
-                "rate model (eq. 42) error: filtered temperature rate minus prediction (a priori)"),
-    )
-
-    def __init__(self, model: GloMapModel, *, rate_model: GloMapModel | None = None,
-                 gain: float = 10.0, rate_gain: float = 0.15, rate_lead_s: float = 0.0,
-                 rate_tau_s: float = 0.05, adapt: bool = True,
-                 temp_pid: TemperaturePID | None = None, mode: str = "track",
-                 ambient_c: float = 20.0, max_temperature_cmd_c: float = 100.0,
-                 weights_every_s: float = 0.1, adapt_range: tuple[float, float] | None = None,
-                 model_source: dict | None = None):
-        self.model = model
-        self.rate_model = rate_model
-        self.gain = gain
-        self.rate_gain = rate_gain
-        self.rate_lead_s = rate_lead_s
-        self.rate_tau_s = rate_tau_s
-        for name, m in (("model", model), ("rate_model", rate_model)):
-            if m is not None and not isinstance(m, GloMapModel):
-                raise SpecError(f"{name} must be a GloMapModel, got {type(m).__name__}", key=name)
-        if model is None:
-            raise SpecError("model must be a GloMapModel, got None", key="model")
-        for name, v, lo in (("gain", gain, 0.0), ("rate_gain", rate_gain, 0.0),
-                            ("rate_lead_s", rate_lead_s, 0.0)):
-            f = float(v)
-            if not (math.isfinite(f) and f >= lo):
-                raise SpecError(f"{name} must be a finite number >= {lo:g}, got {v!r}", key=name)
-        tau = float(rate_tau_s)
-        if not (math.isfinite(tau) and tau > 0):
-            raise SpecError(f"rate_tau_s must be > 0 s, got {rate_tau_s!r}", key="rate_tau_s")
-        if rate_lead_s and rate_model is None:
-            raise SpecError("rate_lead_s > 0 needs a rate model", key="rate_lead_s")
-        model._ready()
-        self._c0 = model.coef_.copy()
-        if rate_model is not None:
-            rate_model._ready()
-            self._rc0 = rate_model.coef_.copy()
-        self._gain = float(gain)
-        self._rgain = float(rate_gain)
-        self._lead = float(rate_lead_s)
-        self._tau = tau
-        self._x1 = np.zeros(1)
-        self._init_common(temp_pid, adapt, mode, ambient_c, max_temperature_cmd_c,
-                          weights_every_s, adapt_range, model_source)
-        self.reset()
-
-    def weight_matrix(self) -> np.ndarray:
-        return self.weight_vector()
-
-    def weight_vector(self) -> np.ndarray:
-        if self.rate_model is None:
-            return self.model.coef_.copy()
-        return np.concatenate([self.model.coef_, self.rate_model.coef_])
-
-    def weight_names(self) -> list[str]:
-        names = [f"c{k}" for k in range(self.model.n_coef)]
-        if self.rate_model is not None:
-            names += [f"rate_c{k}" for k in range(self.rate_model.n_coef)]
-        return names
-
-    def reset(self) -> None:
-        """Initial coefficients back, rate filters and the inner loop reset."""
-        self.model.coef_[...] = self._c0
-        if self.rate_model is not None:
-            self.rate_model.coef_[...] = self._rc0
-        self._prev = None       # (d, T, r) of the last step, for the rates
-        self._dd = 0.0          # filtered rates: displacement, temperature, reference
-        self._dT = 0.0
-        self._dr = 0.0
-        self._reset_common()
-
-    def _predict1(self, m: GloMapModel, x: float) -> float:
-        xa = self._x1
-        xa[0] = x
-        return float(m.predict(xa)[0])
-
-    def _rates(self, d: float, T: float, r: float, dt: float) -> None:
-        prev = self._prev
-        if prev is not None:
-            alpha = dt / (self._tau + dt)
-            for idx, (new, old) in enumerate(((d, prev[0]), (T, prev[1]), (r, prev[2]))):
-                if new - new == 0.0 and old - old == 0.0:
-                    raw = (new - old) / dt
-                    if idx == 0:
-                        self._dd += alpha * (raw - self._dd)
-                    elif idx == 1:
-                        self._dT += alpha * (raw - self._dT)
-                    else:
-                        self._dr += alpha * (raw - self._dr)
-        self._prev = (d, T, r)
-
-    def step(self, t: float, reference: float, meas: Mapping[str, float], dt: float) -> dict[str, float]:
-        d = meas["displacement"]
-        T = meas["temperature"]
-        m = self.model
-        inside = self._gate(d)
-        if self.adapt and inside:
-            m.partial_fit(d, T, dt, self._gain)
-            e = m.last_error_
-            pred = T - e if e == e else self._predict1(m, d)
-        else:
-            pred = self._predict1(m, d)
-            e = T - pred
-        self._log_error(t, e, d)
-        er = math.nan
-        rm = self.rate_model
-        if rm is not None:
-            self._rates(d, T, reference, dt)
-            finite = (d - d == 0.0) and (T - T == 0.0)
-            if self.adapt and finite and inside:
-                rm.partial_fit(self._dd, self._dT, dt, self._rgain)
-                er = rm.last_error_
-            elif finite:
-                er = self._dT - self._predict1(rm, self._dd)
-        if self.mode == "track":
-            tc = self._predict1(m, reference)
-            if self._lead:
-                tc += self._lead * self._predict1(rm, self._dr)
-        else:
-            tc = reference
-        out = self._finish(t, tc, T, dt, pred, e)
-        out["rate_model_error"] = er
-        return out
-
-    def models(self) -> dict[str, GloMapModel]:
-        """The model(s) to store, by file stem."""
-        out = {"inverse_glomap": self.model}
-        if self.rate_model is not None:
-            out["inverse_glomap_rate"] = self.rate_model
-        return out
+from smaexp.control.inverse_glomap import InverseGloMapController  # noqa: E402  (re-export)

@@ -90,7 +90,7 @@ class _InverseCtrl(Section):
         return self._controller(self._fresh_model(), ambient_c=(20.0 if self.ambient_c is None else self.ambient_c),
                                 weights_every_s=0.1, source=None)
 
-    def make_for(self, *, plant, loaded, path: tuple = ("controller",)):
+    def make_for(self, *, plant, loaded, path: tuple = ("controller",), **extra):
         ambient = self.ambient_c
         if ambient is None:
             ambient = float(getattr(plant, "ambient_c", 20.0))
@@ -112,7 +112,7 @@ class _InverseCtrl(Section):
             source = {"model_file": str(file), "source_runs": list(prov.get("source_runs", []))}
         try:
             return self._controller(model, ambient_c=ambient, weights_every_s=every,
-                                    source=source)
+                                    source=source, **extra)
         except SmaexpError as exc:
             key = getattr(exc, "key", None)
             raise loaded.error(exc.message, path + ((key,) if key else ())) from None
@@ -173,6 +173,25 @@ class _GloMapFields(_InverseCtrl):
     rate_lead_s: float = Field(0.0, ge=0, description="T_cmd += rate_lead_s g12(dr/dt); 0 = "
                                                       "identification only")
     rate_tau_s: float = Field(0.05, gt=0, description="rate filter time constant (s)")
+    cooling_model_file: Optional[str] = Field(
+        None, description="a second g11 for the cooling branch (ours): the command follows the "
+                          "branch the wire must take (relative to the spec's folder)")
+    branch_band_mm: float = Field(0.5, gt=0, description="blend width between the branches (mm)")
+
+    def make(self):
+        if self.cooling_model_file is not None:
+            raise ValueError("a cooling_model_file needs the spec's folder: build through make_for")
+        return super().make()
+
+    def make_for(self, *, plant, loaded, path: tuple = ("controller",)):
+        cooling = None
+        if self.cooling_model_file is not None:
+            file = loaded.resolve(self.cooling_model_file)
+            try:
+                cooling, _ = load_model(file, expected_kind="glomap")
+            except ModelFileError as exc:
+                raise loaded.error(str(exc), path + ("cooling_model_file",)) from None
+        return super().make_for(plant=plant, loaded=loaded, path=path, cooling=cooling)
 
     def _fresh_model(self) -> GloMapModel:
         rng = tuple(self.input_range_mm) if self.input_range_mm is not None else (0.0, 15.0)
@@ -195,13 +214,14 @@ class _GloMapFields(_InverseCtrl):
         self._mismatch("input_range_mm", rng, tuple(float(v) for v in model.input_range))
         self._mismatch("thesis_form", self.thesis_form, bool(model.thesis_form))
 
-    def _controller(self, model, *, ambient_c, weights_every_s, source):
+    def _controller(self, model, *, ambient_c, weights_every_s, source, cooling=None):
         return inverse.InverseGloMapController(
             model, rate_model=self._rate(model), gain=self.gain, rate_gain=self.rate_gain,
             rate_lead_s=self.rate_lead_s, rate_tau_s=self.rate_tau_s, adapt=self.adapt,
             temp_pid=self.temp_pid.make(), mode=type(self).mode, ambient_c=ambient_c,
             max_temperature_cmd_c=self.max_temperature_cmd_c, weights_every_s=weights_every_s,
-            adapt_range=self.adapt_range_mm, model_source=source)
+            adapt_range=self.adapt_range_mm, model_source=source, cooling_model=cooling,
+            branch_band_mm=self.branch_band_mm)
 
 
 class InverseKPCtrl(_KPFields):

@@ -34,7 +34,7 @@ class HeatBalanceSection(Section):
     rig (``benchmarks/tune_kp_pi.py cooling``)."""
     resistance_ohm: float = Field(0.33 * 12.0, gt=0, description="ohm (Table 1)")
     heat_capacity_j_k: float = Field(0.1203, gt=0, description="m c, J/K (datasheet)")
-    tau_s: float = Field(5.5, gt=0, description="cooling time constant, s (step test)")
+    tau_s: float = Field(5.46, gt=0, description="cooling time constant, s (step test)")
     lead_s: float = Field(0.0, ge=0, description="weight of dT_ff/dt (s); 0 = steady state")
     ambient_c: Optional[float] = Field(None, description="room temperature (deg C); None = "
                                                          "the plant's ambient")

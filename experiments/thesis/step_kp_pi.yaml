@@ -1,0 +1,24 @@
+# KP + PI: draft
+name: step_kp_pi
+description: KP + PI (ours), the adaptive inverse KP model as feed-forward plus a position loop, step reference
+seed: 1
+duration: 90
+dt: 0.001
+reference:
+  kind: staircase
+  levels: [2.0, 10.0, 4.0, 12.0, 6.0, 14.0]
+  times: [5.0, 20.0, 35.0, 50.0, 65.0]
+plant:
+  kind: simulated_wire
+controller:
+  kind: inverse_kp_pi
+  variant: direct
+  position_pid: {kp: 16.0, ki: 40.0, kd: 0.2, derivative_tau: 0.02}
+  heat_balance: {resistance_ohm: 3.96, heat_capacity_j_k: 0.1203, tau_s: 5.46, lead_s: 0.0}
+  model_file: models/inverse_kp_ls_k10.json   # offline LS of ident_kp_eq29.yaml's data, K = 10
+  adapt: true
+  gamma: 10.0
+  bounds: nonnegative
+  adapt_range_mm: [0.5, 16.5]
+  max_temperature_cmd_c: 100.0
+  temp_pid: {kp: 1.6, ki: 0.5}

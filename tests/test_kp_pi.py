@@ -1,0 +1,133 @@
+"""KP + PI (smaexp.control.kp_pi, smaexp.control.gap): the 2-DOF controller and its spec.
+
+Oracles: the heat balance inverted by hand (eq. (33): the simulated wire outside its
+transformation range settles exactly where the feed-forward aims), invariants of the drive
+(finite, inside its range), the gap supervisor staying out of a staircase (no preview of a
+jump) and its anticipation shortening the stall at a sinusoid's crest on the simulated wire.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from smaexp.control.kp_pi import HeatBalance, InverseKPPIController
+from smaexp.control.pid import PID, TemperaturePID
+from smaexp.errors import SpecError
+from smaexp.models.kp import KPModel
+from smaexp.plants.sma import SimulatedWire
+from smaexp.spec import loads_spec
+
+from test_inverse_history import clockwise_model
+
+HB = dict(resistance_ohm=0.33 * 12.0, heat_capacity_j_k=0.1203, tau_s=5.46, ambient_c=20.0)
+
+
+def ctrl(model=None, **kw):
+    kw.setdefault("variant", "direct")
+    kw.setdefault("heat_balance", HeatBalance(**HB))
+    kw.setdefault("position_pid", PID(kp=4.0, ki=5.0))
+    kw.setdefault("temp_pid", TemperaturePID(kp=1.6, ki=0.5, prefix="temp_pid"))
+    return InverseKPPIController(model or clockwise_model(), adapt=False, ambient_c=20.0, **kw)
+
+
+def closed_loop(c, reference, dt, seed=1):
+    plant = SimulatedWire(seed=seed)
+    meas = plant.reset()
+    c.reset()
+    rows = []
+    for k, r in enumerate(reference):
+        cmd = c.step(k * dt, float(r), meas, dt)
+        rows.append((r, meas["displacement_true"], meas["temperature_true"], cmd["voltage"]))
+        meas = plant.step(cmd["voltage"], dt)
+    return np.array(rows)
+
+
+def test_heat_balance_drive_holds_the_wire_where_it_aims():
+    """A model that asks for 40 C whatever the displacement (operator (0, 0) only, saturated)
+    and no position feedback: the drive is sqrt(m c R (T - T_amb) / tau) = 2.47 V and the
+    wire (below As, no latent heat, constant h) settles at 40 C."""
+    th = np.zeros((4, 4))
+    th[0, 0] = 40.0
+    model = KPModel(K=4, input_range=(-10.0, 18.0), a=1.0, theta_init=th)
+    c = ctrl(model, position_pid=PID(kp=0.0))
+    rows = closed_loop(c, np.full(int(60 / 0.01), 1.0), 0.01)
+    v = math.sqrt(0.1203 * 3.96 * 20.0 / 5.46)
+    np.testing.assert_allclose(rows[-1, 3], v, rtol=1e-12)
+    assert rows[-1, 2] == pytest.approx(40.0, abs=0.15)  # tau 5.46 vs the wire's 5.50 s
+
+
+@pytest.mark.parametrize("variant", ["direct", "cascade"])
+def test_drive_is_finite_and_in_range_and_tracks(variant):
+    dt = 0.002
+    t = np.arange(int(30 / dt)) * dt
+    r = 8.0 - 4.0 * np.cos(2 * np.pi * 0.05 * t)
+    pos = PID(kp=4.0, ki=5.0) if variant == "direct" else PID(kp=3.0, ki=1.0)
+    rows = closed_loop(ctrl(variant=variant, position_pid=pos), r, dt)
+    assert np.all(np.isfinite(rows[:, 3])) and np.all((rows[:, 3] >= 0) & (rows[:, 3] <= 7.0))
+    late = t > 10
+    assert float(np.sqrt(np.mean((rows[late, 0] - rows[late, 1]) ** 2))) < 1.0
+
+
+def test_no_anticipation_of_a_staircase():
+    """A jump gives no warning: with anticipation on, a staircase is controlled exactly as
+    without it."""
+    dt = 0.002
+    t = np.arange(int(14 / dt)) * dt
+    r = np.where(t < 2, 2.0, np.where(t < 8, 10.0, 4.0))
+    a = closed_loop(ctrl(anticipate=True), r, dt)
+    b = closed_loop(ctrl(anticipate=False), r, dt)
+    np.testing.assert_array_equal(a, b)
+
+
+def test_anticipation_shortens_the_stall_at_the_crest():
+    """On the crest of a slow sinusoid the wire must cool through the ~26 C gap before it
+    can follow the reference down: started ahead of the predicted turn, the crossing puts the
+    stall around the crest instead of after it."""
+    dt = 0.002
+    t = np.arange(int(42 / dt)) * dt
+    r = 8.0 - 4.0 * np.cos(2 * np.pi * 0.05 * t)
+    crest = (t > 28) & (t < 36)  # the second crest is at 30 s
+    err = {}
+    for on in (False, True):
+        rows = closed_loop(ctrl(anticipate=on), r, dt)
+        err[on] = float(np.sqrt(np.mean((rows[crest, 0] - rows[crest, 1]) ** 2)))
+    assert err[True] < 0.6 * err[False]
+
+
+def test_rest_lowers_the_holding_temperature_without_moving_the_wire():
+    dt = 0.002
+    r = np.where(np.arange(int(30 / dt)) * dt < 1.0, 2.0, 10.0)
+    rows = {on: closed_loop(ctrl(integral_deadband_mm=0.2, rest_band_mm=0.3 if on else 0.0),
+                            r, dt) for on in (False, True)}
+    late = slice(int(25 / dt), None)
+    assert rows[True][late, 2].mean() < rows[False][late, 2].mean() - 5.0
+    assert np.max(np.abs(rows[True][late, 0] - rows[True][late, 1])) < 0.3
+
+
+BASE = """\
+name: s
+duration: 1.0
+dt: 0.01
+reference: {kind: constant, value: 5.0}
+plant: {kind: simulated_wire}
+controller:
+  kind: inverse_kp_pi
+"""
+
+
+def test_spec_section():
+    spec = loads_spec(BASE).spec
+    assert spec.controller.variant == "direct" and spec.controller.heat_balance.tau_s == 5.46
+    loads_spec(BASE + "  variant: cascade\n  heat_balance: null\n")
+    for bad, key in (("  heat_balance: null\n", "heat_balance"),
+                     ("  variant: cascade\n  anticipate: true\n", "anticipate"),
+                     ("  variant: cascade\n  temp_pid: {actuation: power}\n", "actuation"),
+                     ("  position_pid: {kp: 1, kj: 2}\n", "kj")):
+        with pytest.raises(SpecError) as ei:
+            loads_spec(BASE + bad)
+        assert key in str(ei.value)
+    with pytest.raises(SpecError):
+        InverseKPPIController(clockwise_model(), variant="direct", heat_balance=None)
