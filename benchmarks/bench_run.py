@@ -30,7 +30,7 @@ class NullSink:
 
 def loop_time(loaded) -> tuple[float, int]:
     b = build(loaded)
-    res = run_loop(reference=b.reference_values, dt=loaded.spec.dt, plant=b.plant,
+    res = run_loop(reference=b.reference, n_steps=b.n_steps, dt=loaded.spec.dt, plant=b.plant,
                    controller=b.controller, safety=b.safety, sinks=[NullSink()],
                    seed=loaded.spec.seed)
     return res.wall_s, res.n_steps

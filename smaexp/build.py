@@ -5,6 +5,7 @@ that the components themselves stay free of I/O."""
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -13,6 +14,7 @@ from . import signals
 from .datafiles import column, read_table
 from .errors import DataFileError, SmaexpError
 from .protocols import Channel
+from .run.reference import NOT_FINITE, check_finite, evaluate
 from .run.runner import channels_of
 from .safety import Safety
 from .spec import LoadedSpec
@@ -21,14 +23,23 @@ from .spec import reference as ref_spec
 
 @dataclass
 class Built:
+    """A run's live components. The loop evaluates ``reference`` block by block (the build
+    has proved it finite over the run); ``reference_values`` evaluates the whole run at once,
+    for scripts and tests of short runs (8 bytes a step)."""
+
     reference: signals.Signal
-    reference_values: np.ndarray
     plant: Any
     controller: Any
     safety: Safety
     channels: list[Channel]
     tracks: str            # the channel the reference is compared with
     reference_unit: str
+    n_steps: int
+    dt: float
+
+    @cached_property
+    def reference_values(self) -> np.ndarray:
+        return evaluate(self.reference, self.dt, 0, self.n_steps)
 
 
 def build_reference(cfg, loaded: LoadedSpec, path: tuple = ("reference",)) -> signals.Signal:
@@ -70,15 +81,13 @@ def build_controller(cfg, loaded: LoadedSpec, plant, path: tuple = ("controller"
 def build(loaded: LoadedSpec) -> Built:
     spec = loaded.spec
     reference = build_reference(spec.reference, loaded)
-    t = np.arange(spec.n_steps, dtype=np.float64) * spec.dt
-    values = np.asarray(reference(t), dtype=np.float64)
-    if not np.all(np.isfinite(values)):
-        raise loaded.error("reference is not finite over the run's duration", ("reference",))
+    if check_finite(reference, spec.n_steps, spec.dt) is not None:
+        raise loaded.error(NOT_FINITE, ("reference",))
     plant = build_plant(spec.plant, loaded)
     controller = build_controller(spec.controller, loaded, plant)
     safety = Safety(**spec.safety.kwargs())
     unit = type(spec.controller).reference_unit
     channels = channels_of(unit, plant, controller)
-    return Built(reference=reference, reference_values=values, plant=plant, controller=controller,
+    return Built(reference=reference, plant=plant, controller=controller,
                  safety=safety, channels=channels, tracks=type(spec.controller).tracks,
-                 reference_unit=unit)
+                 reference_unit=unit, n_steps=spec.n_steps, dt=spec.dt)

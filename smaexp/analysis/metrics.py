@@ -15,6 +15,12 @@ no finite samples left is ``nan``. Step metrics ignore non-finite samples of ``y
 Windows. The error metrics take ``window=(t0, t1)`` (inclusive, s) and/or ``skip`` (s: drop
 samples before ``t[0] + skip``, e.g. the first period while an adaptive law converges); with
 both, the samples must satisfy both.
+
+Sums. Every mean here is a :class:`ChunkedSum`: the values are added ``SUM_CHUNK`` at a time
+(numpy's pairwise sum within a chunk, the chunk sums in order), so the result does not depend
+on whether the data come as one array or a chunk at a time; :mod:`smaexp.analysis.stream_metrics`
+computes :func:`summary` from a dataset read a row group at a time with the same floats. Up to
+``SUM_CHUNK`` values it is exactly ``np.mean``.
 """
 
 from __future__ import annotations
@@ -27,8 +33,57 @@ __all__ = [
     "error_stats", "rms_error", "max_error", "mean_error",
     "rise_time", "overshoot", "settling_time", "steady_state_error",
     "StepSegment", "StepMetrics", "step_segments", "step_metrics",
-    "hysteresis_loop_area", "summary",
+    "hysteresis_loop_area", "summary", "step_summary", "ChunkedSum", "SUM_CHUNK",
 ]
+
+#: values per chunk of a :class:`ChunkedSum`
+SUM_CHUNK = 65536
+
+
+class ChunkedSum:
+    """A float64 sum that is the same whether its values arrive at once or in pieces: the
+    values are cut into chunks of ``SUM_CHUNK`` (counted from the first value added), each
+    chunk summed by ``np.sum`` and the chunk sums added in order. Holds at most one chunk."""
+
+    def __init__(self) -> None:
+        self.n = 0
+        self._total = 0.0
+        self._pending: list[np.ndarray] = []
+        self._n_pending = 0
+
+    def add(self, values) -> None:
+        x = np.asarray(values, dtype=np.float64).reshape(-1)
+        self.n += x.size
+        i = 0
+        if self._n_pending:
+            need = SUM_CHUNK - self._n_pending
+            if x.size < need:
+                self._pending.append(x)
+                self._n_pending += x.size
+                return
+            self._total += float(np.sum(np.concatenate([*self._pending, x[:need]])))
+            self._pending, self._n_pending = [], 0
+            i = need
+        while x.size - i >= SUM_CHUNK:
+            self._total += float(np.sum(x[i:i + SUM_CHUNK]))
+            i += SUM_CHUNK
+        if i < x.size:
+            self._pending.append(x[i:].copy())
+            self._n_pending = x.size - i
+
+    def sum(self) -> float:
+        if not self._n_pending:
+            return self._total
+        return self._total + float(np.sum(np.concatenate(self._pending)))
+
+    def mean(self) -> float:
+        return self.sum() / self.n if self.n else float("nan")
+
+
+def _chunked_mean(values) -> float:
+    acc = ChunkedSum()
+    acc.add(values)
+    return acc.mean()
 
 
 def _arrays(*arrays):
@@ -41,19 +96,28 @@ def _arrays(*arrays):
     return out
 
 
-def _select(t, r, y, window, skip):
-    """Mask of the samples inside the window; and the finite ones among them."""
-    inside = np.ones(t.shape, dtype=bool)
+def _check_window(window, skip) -> None:
     if window is not None:
         t0, t1 = window
         if not t1 >= t0:
             raise ValueError(f"window must be (t0, t1) with t1 >= t0, got {window!r}")
+    if skip and not skip >= 0:
+        raise ValueError(f"skip must be >= 0 s, got {skip!r}")
+
+
+def _select(t, r, y, window, skip, t_first=None):
+    """Mask of the samples inside the window; and the finite ones among them. ``skip``
+    counts from ``t_first`` (default ``t[0]``: the data's first sample)."""
+    _check_window(window, skip)
+    inside = np.ones(t.shape, dtype=bool)
+    if window is not None:
+        t0, t1 = window
         inside &= (t >= t0) & (t <= t1)
     if skip:
-        if not skip >= 0:
-            raise ValueError(f"skip must be >= 0 s, got {skip!r}")
-        if len(t):
-            inside &= t >= t[0] + skip
+        if t_first is None and len(t):
+            t_first = t[0]
+        if t_first is not None:
+            inside &= t >= t_first + skip
     finite = inside & np.isfinite(r) & np.isfinite(y)
     return inside, finite
 
@@ -72,9 +136,9 @@ def error_stats(t, r, y, window=None, skip: float = 0.0) -> dict[str, float]:
     if n == 0:
         rms = mx = mean = float("nan")
     else:
-        rms = float(np.sqrt(np.mean(e * e)))
+        rms = float(np.sqrt(_chunked_mean(e * e)))
         mx = float(np.max(np.abs(e)))
-        mean = float(np.mean(e))
+        mean = _chunked_mean(e)
     return {"rms_error": rms, "max_error": mx, "mean_error": mean, "n_samples": n,
             "n_ignored": int(np.count_nonzero(inside)) - n}
 
@@ -188,7 +252,7 @@ def steady_state_error(t, y, target: float, t0: float, t_end: float,
     ts, ys = _segment(t, y, t_end - tail * (t_end - t0), t_end)
     if ys.size == 0:
         return float("nan")
-    return float(np.mean(target - ys))
+    return _chunked_mean(target - ys)
 
 
 # -- staircase references ------------------------------------------------------------------
@@ -347,11 +411,17 @@ def summary(t, r, y, window=None, skip: float = 0.0, steps: bool = False,
     if steps:
         inside, _ = _select(t_, r_, y_, window, skip)  # steps that start inside the window
         rows = step_metrics(t_[inside], r_[inside], y_[inside], band=band, tail=tail)
-        out["n_steps"] = len(rows)
-        for d in ("heating", "cooling"):
-            sel = [row for row in rows if row.direction == d]
-            out[f"{d}_rise_time"] = _mean(row.rise_time for row in sel)
-            out[f"{d}_overshoot_pct"] = _max(row.overshoot_pct for row in sel)
-            out[f"{d}_settling_time"] = _mean(row.settling_time for row in sel)
-            out[f"{d}_steady_state_error"] = _mean(row.steady_state_error for row in sel)
+        out.update(step_summary(rows))
+    return out
+
+
+def step_summary(rows) -> dict[str, float]:
+    """:func:`summary`'s step entries from the rows of :func:`step_metrics`."""
+    out: dict[str, float] = {"n_steps": len(rows)}
+    for d in ("heating", "cooling"):
+        sel = [row for row in rows if row.direction == d]
+        out[f"{d}_rise_time"] = _mean(row.rise_time for row in sel)
+        out[f"{d}_overshoot_pct"] = _max(row.overshoot_pct for row in sel)
+        out[f"{d}_settling_time"] = _mean(row.settling_time for row in sel)
+        out[f"{d}_steady_state_error"] = _mean(row.steady_state_error for row in sel)
     return out

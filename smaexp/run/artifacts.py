@@ -1,12 +1,16 @@
-"""What an adaptive controller leaves in its run folder, written by the session after the loop
-(the controllers themselves do no I/O: they hand over ``weights_history()`` and ``models()``).
+"""What an adaptive controller leaves in its run folder, written by the session (the controllers
+themselves do no I/O: they hand over their weight records and ``models()``).
 
 - ``weights.parquet``: the weights' trajectory, *wide* format: column ``t`` (s, run time of the
   copy, every ``outputs.weights_every_s``) and one float64 column per weight. KP: ``theta_i_j``
   for the upper triangle i <= j of the K x K matrix (row i = down switch s_i, column j = up
   switch s_j, Table 3's layout, 0-based). GLO-MAP: ``c0..c{n-1}`` (C of eq. (37), node-major)
   and, with a rate model, ``rate_c0..`` (eq. (42)). The schema metadata says which
-  (``smaexp.kind``, ``smaexp.layout``).
+  (``smaexp.kind``, ``smaexp.layout``). Written as the run goes (:class:`WeightsWriter`): each
+  time the dataset is flushed, the records since the last time (``drain_weights()``) become a
+  part file ``weights.parts/part-NNNNN.parquet``, merged into ``weights.parquet`` at close like
+  the dataset's parts; a controller without ``drain_weights`` hands over its whole
+  ``weights_history()`` at close instead.
 - ``models/inverse_kp.json`` (or ``models/inverse_glomap.json`` and
   ``models/inverse_glomap_rate.json``): the final model as a model file
   (:func:`smaexp.models.files.save_model`) with provenance: the run id, input column
@@ -15,7 +19,9 @@
   identification RMS error ``fit_rms`` (deg C; a priori, over the last quarter of the run,
   ``fit_rms_window_s`` seconds, and,
   with an adaptation window, only where the displacement was inside it, where the model is
-  meant to hold) and the whole run's RMS of every finite error, ``fit_rms_whole_run``.
+  meant to hold) and the whole run's RMS of every finite error, ``fit_rms_whole_run``; both
+  from the dataset's ``model_error`` (and ``displacement``) columns, read a row group at a
+  time (:func:`identification_fit`).
 """
 
 from __future__ import annotations
@@ -27,10 +33,13 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from smaexp.analysis.metrics import ChunkedSum
 from smaexp.models.files import save_model
+from smaexp.run import dataset
 from smaexp.run.files import atomic_write
 
 WEIGHTS_FILE = "weights.parquet"
+WEIGHTS_PARTS = "weights.parts"
 MODELS_DIR = "models"
 
 
@@ -38,24 +47,105 @@ def _finite_or_none(x: float) -> float | None:
     return float(x) if math.isfinite(x) else None
 
 
-def write_artifacts(ctrl, *, run_dir, run_id: str) -> dict[str, str]:
-    """Write the weights' trajectory and the final model(s) of ``ctrl``; return
+def has_artifacts(ctrl) -> bool:
+    """Whether ``ctrl`` leaves weights and models (an adaptive inverse controller)."""
+    return hasattr(ctrl, "models") and (hasattr(ctrl, "drain_weights") or hasattr(ctrl, "weights_history"))
+
+
+class WeightsWriter:
+    """``weights.parquet`` of ``ctrl``, written in parts as the run goes (module docstring).
+
+    ``drain()`` (the session calls it at every flush of the dataset) writes the records since
+    the last call as one part file; ``close()`` drains the rest and merges the parts. Memory:
+    the records of one flush interval.
+    """
+
+    def __init__(self, ctrl, run_dir, run_id: str):
+        self.ctrl = ctrl
+        self.run_dir = Path(run_dir)
+        layout = ("upper triangle of theta[i, j], i <= j" if ctrl.kind == "kp"
+                  else "GLO-MAP coefficients, node-major (eq. 37)")
+        self.metadata = {"smaexp.kind": ctrl.kind, "smaexp.layout": layout, "smaexp.run_id": run_id,
+                         "smaexp.weights_every_s": repr(float(ctrl.weights_every_s))}
+        self.streams = hasattr(ctrl, "drain_weights")
+        self._n_parts = 0
+
+    def _table(self, t, W, names) -> pa.Table:
+        cols = {"t": pa.array(np.asarray(t, dtype=np.float64), type=pa.float64())}
+        for k, name in enumerate(names):
+            cols[name] = pa.array(W[:, k] if W.size else np.zeros(0), type=pa.float64())
+        return pa.table(cols).replace_schema_metadata(self.metadata)
+
+    def drain(self) -> None:
+        if not self.streams:
+            return
+        t, W, names = self.ctrl.drain_weights()
+        if not len(t):
+            return
+        table = self._table(t, W, names)
+        parts = self.run_dir / WEIGHTS_PARTS
+        parts.mkdir(exist_ok=True)
+        atomic_write(parts / f"part-{self._n_parts:05d}.parquet", lambda tmp: pq.write_table(table, tmp))
+        self._n_parts += 1
+
+    def close(self) -> str:
+        """Write ``weights.parquet`` (from the parts, or from ``weights_history()``); returns
+        its name in the run folder."""
+        target = self.run_dir / WEIGHTS_FILE
+        if self.streams:
+            self.drain()
+            if dataset.compact(self.run_dir, parts_dir=WEIGHTS_PARTS, target=WEIGHTS_FILE) is not None:
+                return WEIGHTS_FILE
+            names = self.ctrl.weight_names()
+            table = self._table(np.zeros(0), np.zeros((0, len(names))), names)
+        else:
+            table = self._table(*self.ctrl.weights_history())
+        atomic_write(target, lambda tmp: pq.write_table(table, tmp))
+        return WEIGHTS_FILE
+
+
+def identification_fit(run_dir, adapt_range=None) -> dict[str, float]:
+    """The identification RMS errors of a run of an inverse controller, from its dataset's
+    ``model_error`` (deg C) and ``displacement`` (mm) columns, a row group at a time.
+
+    ``fit_rms``: over the last quarter of the run (``fit_rms_window_s`` = a quarter of the
+    last row's time, counted in rows as ``round(window / step)``), and with ``adapt_range``
+    only the rows whose displacement is inside it; ``fit_rms_whole_run``: every finite error.
+    Non-finite errors (skipped updates) are left out; NaN where no error is left.
+    """
+    run_dir = Path(run_dir)
+    n = dataset.signals_rows(run_dir)
+    t_last = dataset.last_value(run_dir, "t") if n else 0.0
+    window = max(t_last / 4.0, 0.0) or None
+    start = 0
+    if window is not None and n and t_last > 0:
+        step = t_last / max(n - 1, 1)
+        start = max(n - max(int(round(window / step)), 1), 0)
+    lo, hi = (float(adapt_range[0]), float(adapt_range[1])) if adapt_range is not None else (-math.inf, math.inf)
+    whole, tail = ChunkedSum(), ChunkedSum()
+    row = 0
+    if n:
+        for c in dataset.iter_signals(run_dir, ["model_error", "displacement"]):
+            e, d = c["model_error"], c["displacement"]
+            fin = np.isfinite(e)
+            whole.add((e * e)[fin])
+            if row + e.size > start:
+                i = max(start - row, 0)
+                keep = fin[i:] & (lo <= d[i:]) & (d[i:] <= hi) if adapt_range is not None else fin[i:]
+                tail.add((e[i:] * e[i:])[keep])
+            row += e.size
+    rms = lambda acc: float(np.sqrt(acc.mean())) if acc.n else math.nan  # noqa: E731
+    return {"fit_rms": rms(tail), "fit_rms_window_s": window, "fit_rms_whole_run": rms(whole)}
+
+
+def write_artifacts(ctrl, *, run_dir, run_id: str, weights: WeightsWriter | None = None) -> dict[str, str]:
+    """Write the weights' trajectory (closing ``weights``, or all at once) and the final
+    model(s) of ``ctrl``, with the identification errors of the run's dataset (which must be
+    written: the session calls this after the dataset's close); return
     ``{"weights": "weights.parquet", "<stem>": "models/<stem>.json", ...}``."""
     run_dir = Path(run_dir)
-    t, W, names = ctrl.weights_history()
-    cols = {"t": pa.array(t, type=pa.float64())}
-    for k, name in enumerate(names):
-        cols[name] = pa.array(W[:, k] if W.size else np.zeros(0), type=pa.float64())
-    layout = ("upper triangle of theta[i, j], i <= j" if ctrl.kind == "kp"
-              else "GLO-MAP coefficients, node-major (eq. 37)")
-    table = pa.table(cols).replace_schema_metadata({
-        "smaexp.kind": ctrl.kind, "smaexp.layout": layout, "smaexp.run_id": run_id,
-        "smaexp.weights_every_s": repr(float(ctrl.weights_every_s))})
-    atomic_write(run_dir / WEIGHTS_FILE, lambda tmp: pq.write_table(table, tmp))
-    out = {"weights": WEIGHTS_FILE}
-
-    duration = float(getattr(ctrl, "_t_last", 0.0))
-    last = max(duration / 4.0, 0.0) or None
+    out = {"weights": (weights or WeightsWriter(ctrl, run_dir, run_id)).close()}
+    fit = identification_fit(run_dir, ctrl.adapt_range)
     src = dict(ctrl.model_source or {})
     method = "online" if ctrl.adapt else "fixed"
     (run_dir / MODELS_DIR).mkdir(exist_ok=True)
@@ -71,12 +161,11 @@ def write_artifacts(ctrl, *, run_dir, run_id: str) -> dict[str, str]:
             "controller_mode": ctrl.mode,
         }
         if not rate:
-            windowed = ctrl.adapt_range is not None
-            prov["fit_rms"] = _finite_or_none(ctrl.identification_rms(last, in_window=windowed))
-            prov["fit_rms_window_s"] = last
-            if windowed:
+            prov["fit_rms"] = _finite_or_none(fit["fit_rms"])
+            prov["fit_rms_window_s"] = fit["fit_rms_window_s"]
+            if ctrl.adapt_range is not None:
                 prov["fit_rms_displacement_mm"] = [float(v) for v in ctrl.adapt_range]
-            prov["fit_rms_whole_run"] = _finite_or_none(ctrl.identification_rms())
+            prov["fit_rms_whole_run"] = _finite_or_none(fit["fit_rms_whole_run"])
         if ctrl.kind == "kp":
             prov["gamma"] = float(ctrl.gamma)
             prov["bounds"] = ctrl.bounds if isinstance(ctrl.bounds, str) else "custom"

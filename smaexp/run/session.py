@@ -17,12 +17,12 @@ from typing import Any, Callable
 import numpy as np
 
 from .. import __version__
-from ..analysis import metrics as metrics_mod
+from ..analysis.stream_metrics import summary_chunks
 from ..build import Built, build
 from ..errors import DataFileError, SmaexpError
 from ..spec import LoadedSpec
 from . import provenance, store
-from .artifacts import write_artifacts
+from .artifacts import WeightsWriter, has_artifacts, write_artifacts
 from .files import atomic_write_text
 from .runner import LoopResult, StopFlag, interrupts, run_loop
 
@@ -35,16 +35,20 @@ class RunOutcome:
     result: LoopResult
 
 
-def tracking_metrics(table, tracks: str, reference_unit: str, steps: bool = False) -> dict[str, Any]:
-    """Metrics of a finished run, computed from its stored dataset (so they match the file)."""
-    cols = table.column_names
-    if tracks not in cols or table.num_rows < 2:
+def tracking_metrics(run_dir: Path, tracks: str, reference_unit: str, steps: bool = False,
+                     **windows: Any) -> dict[str, Any]:
+    """Metrics of a finished run, computed from its stored dataset (so they match the file),
+    read a row group at a time: :func:`smaexp.analysis.metrics.summary`'s numbers (``windows``
+    are its ``window``/``skip``/``band``/``tail``) in memory that does not grow with the run."""
+    if store.signals_rows(run_dir) < 2 or tracks not in store.signals_schema(run_dir).names:
         return {}
-    t = table.column("t").to_numpy()
-    r = table.column("reference").to_numpy()
-    y = table.column(tracks).to_numpy()
+    cols = ["t", "reference", tracks]
+
+    def chunks():
+        return ((c["t"], c["reference"], c[tracks]) for c in store.iter_signals(run_dir, cols))
+
     out: dict[str, Any] = {"tracks": tracks, "unit": reference_unit}
-    out.update(metrics_mod.summary(t, r, y, steps=steps))
+    out.update(summary_chunks(chunks, steps=steps, **windows))
     return {k: (None if isinstance(v, float) and not np.isfinite(v) else v) for k, v in out.items()}
 
 
@@ -120,10 +124,14 @@ def _execute(loaded, data_root, rerun, on_block, built, flag: StopFlag) -> RunOu
     }
     store.write_meta(run_dir, meta)
 
+    weights = WeightsWriter(built.controller, run_dir, run_id) if has_artifacts(built.controller) else None
+
     def heartbeat(sink: store.ParquetSink) -> None:
         meta["heartbeat_unix"] = time.time()
         meta["n_samples"] = sink.rows_written
         store.write_meta(run_dir, meta)
+        if weights is not None:  # the controller's weight records since the last flush
+            weights.drain()
 
     parquet = store.ParquetSink(run_dir, flush_interval_s=spec.outputs.flush_interval_s, on_flush=heartbeat)
     parquet.open(run_id, built.channels, meta)
@@ -137,11 +145,11 @@ def _execute(loaded, data_root, rerun, on_block, built, flag: StopFlag) -> RunOu
 
     result: LoopResult | None = None
     try:
-        result = run_loop(reference=built.reference_values, dt=spec.dt, plant=built.plant,
-                          controller=built.controller, safety=built.safety, sinks=sinks,
-                          seed=spec.seed, stop=flag, on_block=on_block,
+        result = run_loop(reference=built.reference, n_steps=spec.n_steps, dt=spec.dt,
+                          plant=built.plant, controller=built.controller, safety=built.safety,
+                          sinks=sinks, seed=spec.seed, stop=flag, on_block=on_block,
                           pace=spec.outputs.pace)
-        _close(run_dir, meta, built, sinks, result, skip_compact=flag.count >= 2)
+        _close(run_dir, meta, built, sinks, result, weights, skip_compact=flag.count >= 2)
     except KeyboardInterrupt:
         # a second signal during cleanup: keep what is on disk (parts stay readable), say so
         parquet_rows = parquet.rows_written
@@ -164,7 +172,8 @@ def _execute(loaded, data_root, rerun, on_block, built, flag: StopFlag) -> RunOu
     return RunOutcome(run_id=run_id, run_dir=run_dir, meta=meta, result=result)
 
 
-def _close(run_dir: Path, meta: dict, built: Built, sinks: list, result: LoopResult, skip_compact: bool) -> None:
+def _close(run_dir: Path, meta: dict, built: Built, sinks: list, result: LoopResult,
+           weights: WeightsWriter | None, skip_compact: bool) -> None:
     problems: list[str] = []
     for s in sinks[1:]:  # display sinks fail softly
         try:
@@ -173,29 +182,29 @@ def _close(run_dir: Path, meta: dict, built: Built, sinks: list, result: LoopRes
             problems.append(f"{type(s).__name__}: {exc}")
         problems.extend(getattr(s, "problems", []))
     parquet = sinks[0]
-    has_artifacts = hasattr(built.controller, "weights_history") and hasattr(built.controller, "models")
+    if result.trip:
+        parquet.extra_metadata["smaexp.trip"] = json.dumps(result.trip)
+    if skip_compact:  # parts left as they are (a second signal): `smaexp runs --repair` merges them
+        parquet.flush()
+        n_samples = store.signals_rows(run_dir)
+    else:
+        n_samples = parquet.close(result.status)
     artifacts = {}
-    if has_artifacts and result.status != "failed":
-        try:
-            artifacts = write_artifacts(built.controller, run_dir=run_dir, run_id=meta["run_id"])
+    if weights is not None and result.status != "failed":
+        try:  # after the dataset: the models' fit errors are read from it
+            artifacts = write_artifacts(built.controller, run_dir=run_dir, run_id=meta["run_id"],
+                                        weights=weights)
         except SmaexpError:
             raise
         except Exception as exc:  # noqa: BLE001
             problems.append(f"saving the controller's model failed: {exc}")
-    if result.trip:
-        parquet.extra_metadata["smaexp.trip"] = json.dumps(result.trip)
-    table = None
-    if skip_compact:
-        parquet.flush()
-    else:
-        table = parquet.close(result.status)
-    if table is None:  # parts left as they are (a second signal), or nothing was recorded
-        table = store.read_signals_table(run_dir)
+    elif weights is not None and not skip_compact:  # a failed run keeps the weights it recorded
+        artifacts = {"weights": weights.close()}
     meta.update({
         "status": result.status,
         "reason": result.reason,
         "end_time": store.now_iso(),
-        "n_samples": table.num_rows,
+        "n_samples": n_samples,
         "trip": result.trip,
         "interrupt": result.interrupt,
         "loop": {"wall_s": round(result.wall_s, 6), "steps": result.n_steps,
@@ -206,7 +215,7 @@ def _close(run_dir: Path, meta: dict, built: Built, sinks: list, result: LoopRes
         "artifacts": artifacts or None,
         "heartbeat_unix": time.time(),
     })
-    meta["metrics"] = tracking_metrics(table, built.tracks, built.reference_unit,
+    meta["metrics"] = tracking_metrics(run_dir, built.tracks, built.reference_unit,
                                        steps=meta.get("reference") in ("step", "staircase"))
     store.write_meta(run_dir, meta)
 

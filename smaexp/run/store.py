@@ -9,10 +9,8 @@ Layout of one run (``<data>/runs/<run_id>/``)::
     meta.json           identity, status, provenance, timing, metrics (atomic rewrites)
     models/             model files a run produced
 
-Why parts: a Parquet file is readable only once its footer is written at close. A run that is
-killed (SIGKILL, a crash, a power cut) must keep what it had, so rows go first into small
-complete part files; ``load_signals`` reads either form, and ``compact`` turns parts into
-``signals.parquet`` (done at close, or later by ``smaexp runs --repair``).
+The dataset itself (the Parquet sink, the merge of the parts, reading it a row group at a
+time) is :mod:`smaexp.run.dataset`; its names are re-exported here.
 """
 
 from __future__ import annotations
@@ -27,16 +25,12 @@ import time
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
-import numpy as np
-import pyarrow as pa
-import pyarrow.parquet as pq
-
 from ..errors import DataFileError, RunNotFound, SmaexpError
-from ..protocols import Channel
-from .files import atomic_write, atomic_write_json
+from .dataset import (PARTS, ROW_GROUP_ROWS, SIGNALS, ParquetSink, arrow_schema,  # noqa: F401
+                      channel_units, compact, iter_signals, load_signals, read_signals_table,
+                      signals_rows, signals_schema)
+from .files import atomic_write_json
 
-SIGNALS = "signals.parquet"
-PARTS = "signals.parts"
 META = "meta.json"
 SPEC = "spec.yaml"
 
@@ -100,102 +94,6 @@ def new_run_dir(data_root: str | os.PathLike, name: str) -> tuple[str, Path]:
     raise DataFileError("could not create a unique run folder", file=str(root))
 
 
-# ---------------------------------------------------------------------------- the Parquet sink
-
-def arrow_schema(channels: Sequence[Channel], meta: Mapping[str, str] | None = None) -> pa.Schema:
-    """Arrow schema of the dataset: float64 columns with unit, role and description metadata."""
-    fields = [pa.field(c.name, pa.float64(), nullable=False,
-                       metadata={"unit": c.unit, "role": c.role, "description": c.description})
-              for c in channels]
-    return pa.schema(fields, metadata={k: str(v) for k, v in (meta or {}).items()})
-
-
-class ParquetSink:
-    """The data-saving sink. Its errors are never swallowed: they stop the run.
-
-    Rows arrive in blocks; a part file is written when ``part_rows`` rows are buffered or
-    ``flush_interval_s`` of wall time has passed since the last part, whichever comes first.
-    ``close`` writes the remaining rows and compacts the parts into ``signals.parquet``.
-    """
-
-    def __init__(self, run_dir: Path, *, flush_interval_s: float = 1.0, part_rows: int = 200_000,
-                 on_flush=None):
-        self.run_dir = Path(run_dir)
-        self.flush_interval_s = flush_interval_s
-        self.part_rows = part_rows
-        self.on_flush = on_flush
-        self.rows_written = 0
-        self.last_t: float | None = None
-        #: key/value pairs added to the compacted file's schema metadata (status, safety trip)
-        self.extra_metadata: dict[str, str] = {}
-
-    def open(self, run_id: str, channels: Sequence[Channel], meta: Mapping[str, object]) -> None:
-        self.schema = arrow_schema(channels, {"smaexp.run_id": run_id})
-        self.names = [c.name for c in channels]
-        (self.run_dir / PARTS).mkdir(exist_ok=True)
-        self._blocks: list[Mapping[str, np.ndarray]] = []
-        self._buffered = 0
-        self._n_parts = 0
-        self._last_flush = time.perf_counter()
-
-    def write(self, block: Mapping[str, np.ndarray]) -> None:
-        self._blocks.append(block)
-        self._buffered += len(block["t"])
-        if self._buffered >= self.part_rows or time.perf_counter() - self._last_flush >= self.flush_interval_s:
-            self.flush()
-
-    def flush(self) -> None:
-        if self._buffered:
-            cols = [pa.array(np.concatenate([np.asarray(b[n], dtype=np.float64) for b in self._blocks]))
-                    for n in self.names]
-            table = pa.Table.from_arrays(cols, schema=self.schema)
-            part = self.run_dir / PARTS / f"part-{self._n_parts:05d}.parquet"
-            atomic_write(part, lambda tmp: pq.write_table(table, tmp))
-            self._n_parts += 1
-            self.rows_written += table.num_rows
-            self.last_t = float(self._blocks[-1]["t"][-1])
-            self._blocks.clear()
-            self._buffered = 0
-        self._last_flush = time.perf_counter()
-        if self.on_flush is not None:
-            self.on_flush(self)
-
-    def close(self, status: str) -> pa.Table | None:
-        """Write what is buffered and merge the parts; returns the dataset as written."""
-        self.flush()
-        md = {"smaexp.status": status, **self.extra_metadata}
-        table = compact(self.run_dir, md)
-        target = self.run_dir / SIGNALS
-        if table is None and not target.exists():  # not one row (a component failed at once)
-            empty = self.schema.empty_table()
-            table = empty.replace_schema_metadata({**(empty.schema.metadata or {}),
-                                                   **{k.encode(): str(v).encode() for k, v in md.items()}})
-            atomic_write(target, lambda tmp: pq.write_table(table, tmp))
-        return table
-
-
-def compact(run_dir: Path, metadata: Mapping[str, str] | None = None) -> pa.Table | None:
-    """Merge ``signals.parts/`` into ``signals.parquet`` (atomically), remove the parts, and
-    return the merged table (None if there were no parts)."""
-    run_dir = Path(run_dir)
-    parts_dir = run_dir / PARTS
-    parts = sorted(parts_dir.glob("part-*.parquet")) if parts_dir.is_dir() else []
-    target = run_dir / SIGNALS
-    if not parts:
-        if parts_dir.is_dir():
-            shutil.rmtree(parts_dir, ignore_errors=True)
-        return None
-    tables = [pq.read_table(p) for p in parts]
-    table = pa.concat_tables(tables)
-    if metadata:
-        md = dict(table.schema.metadata or {})
-        md.update({k.encode(): str(v).encode() for k, v in metadata.items()})
-        table = table.replace_schema_metadata(md)
-    atomic_write(target, lambda tmp: pq.write_table(table, tmp, row_group_size=65536))
-    shutil.rmtree(parts_dir, ignore_errors=True)
-    return table
-
-
 # ---------------------------------------------------------------------------- reading runs
 
 def read_meta(run_dir: Path) -> dict[str, Any]:
@@ -210,35 +108,6 @@ def read_meta(run_dir: Path) -> dict[str, Any]:
 
 def write_meta(run_dir: Path, meta: Mapping[str, Any]) -> None:
     atomic_write_json(Path(run_dir) / META, meta)
-
-
-def read_signals_table(run_dir: Path) -> pa.Table:
-    """The run's dataset as an Arrow table: ``signals.parquet``, or the parts of a dead run."""
-    run_dir = Path(run_dir)
-    target = run_dir / SIGNALS
-    try:
-        if target.exists():
-            return pq.read_table(target)
-        parts = sorted((run_dir / PARTS).glob("part-*.parquet"))
-        if parts:
-            return pa.concat_tables([pq.read_table(p) for p in parts])
-    except (OSError, pa.ArrowException) as exc:
-        raise DataFileError(f"dataset is corrupt or truncated ({str(exc).splitlines()[0]})",
-                            file=str(target)) from None
-    raise DataFileError("run has no dataset (no signals.parquet and no parts)", file=str(run_dir))
-
-
-def load_signals(run_dir: Path):
-    """The run's dataset as a pandas DataFrame."""
-    return read_signals_table(run_dir).to_pandas()
-
-
-def channel_units(table: pa.Table) -> dict[str, str]:
-    out = {}
-    for f in table.schema:
-        md = f.metadata or {}
-        out[f.name] = md.get(b"unit", b"").decode()
-    return out
 
 
 def _pid_alive(pid: int) -> bool:
@@ -284,7 +153,7 @@ def repair(run_dir: Path) -> dict[str, Any]:
         raise SmaexpError(f"run is {status} with no parts to merge: nothing to repair", file=str(run_dir))
     compact(run_dir, {"smaexp.status": status})
     try:
-        n = read_signals_table(run_dir).num_rows
+        n = signals_rows(run_dir)
     except DataFileError:
         n = 0
     meta.update(status=status, n_samples=n, repaired_time=now_iso())

@@ -31,7 +31,7 @@ from typing import Literal, Optional
 from pydantic import Field, model_validator
 
 from ..errors import SmaexpError, UsageError
-from ..plants.replay import ReplayError, ReplayPlant
+from ..plants.replay import COLUMNS, ReplayError, ReplayPlant
 from .base import Section
 
 __all__ = ["ReplayPlantSection"]
@@ -61,17 +61,25 @@ class ReplayPlantSection(Section):
         return self
 
     def make(self, loaded, path: tuple = ("plant",)) -> ReplayPlant:
-        """Read the recording and build the plant for ``loaded.spec``'s dt and duration."""
+        """Build the plant for ``loaded.spec``'s dt and duration: a stored run is read a row
+        group at a time as the run goes (checked once here), a file is read whole."""
+        spec = loaded.spec
         if self.run is not None:
-            t, signals, units, source, where = self._read_run(loaded, path)
+            chunks, columns, units, source, where = self._read_run(loaded, path)
+            make = lambda: ReplayPlant.streaming(chunks, columns, dt=spec.dt,  # noqa: E731
+                                                 resample=self.resample, n_steps=spec.n_steps,
+                                                 units=units, source=source)
         else:
             t, signals, units, source, where = self._read_file(loaded, path)
+            make = lambda: ReplayPlant(t, signals, dt=spec.dt, resample=self.resample,  # noqa: E731
+                                       n_steps=spec.n_steps, units=units, source=source)
         try:
-            return ReplayPlant(t, signals, dt=loaded.spec.dt, resample=self.resample,
-                               n_steps=loaded.spec.n_steps, units=units, source=source)
+            return make()
         except ReplayError as exc:
             key = {"resample": path + ("resample",), "duration": ("duration",)}.get(exc.key, where)
             raise loaded.error(str(exc), key) from None
+        except SmaexpError as exc:  # the stored run could not be read while checking it
+            raise loaded.error(f"replay run: {exc}", where) from None
 
     def _read_run(self, loaded, path):
         from ..run import store
@@ -80,14 +88,17 @@ class ReplayPlantSection(Section):
             getattr(loaded, "data_root", None) or "data")
         try:
             run_dir = store.find_run(root, self.run)
-            table = store.read_signals_table(run_dir)
+            schema = store.signals_schema(run_dir)
         except SmaexpError as exc:
             raise loaded.error(f"replay run: {exc}", path + ("run",)) from None
-        units = store.channel_units(table)
-        cols = {n: table.column(n).to_numpy() for n in table.column_names}
-        if "t" not in cols:
+        if "t" not in schema.names:
             raise loaded.error(f"replay run {run_dir}: dataset has no t column", path + ("run",))
-        return cols.pop("t"), cols, units, f"run {run_dir.name}", path + ("run",)
+        columns = [n for n in schema.names if n in COLUMNS]  # only what a replay reads
+
+        def chunks():
+            return store.iter_signals(run_dir, ["t", *columns])
+
+        return chunks, columns, store.channel_units(schema), f"run {run_dir.name}", path + ("run",)
 
     def _read_file(self, loaded, path):
         from ..importer import read_recording
