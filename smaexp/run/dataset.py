@@ -228,17 +228,24 @@ def iter_signals(run_dir: Path, columns: Sequence[str] | None = None,
                  batch_rows: int = ROW_GROUP_ROWS):
     """The run's dataset in order, as dicts of float64 numpy arrays (``columns``, default all),
     at most ``batch_rows`` rows each: memory holds one row group whatever the run's length.
-    Reads ``signals.parquet`` or the parts of a dead run."""
+    Reads ``signals.parquet`` or the parts of a dead run.
+
+    Row group by row group (``read_row_group``), not ``ParquetFile.iter_batches``: with
+    pyarrow 26 the latter keeps every batch it has read allocated until it is exhausted
+    (measured: 155 MB of Arrow memory for 3 columns of 6 M rows, against 8 MB this way)."""
     run_dir = Path(run_dir)
     files = _dataset_files(run_dir)
     if not files:
         raise DataFileError("run has no dataset (no signals.parquet and no parts)", file=str(run_dir))
+    cols = list(columns) if columns else None
     for path in files:
         try:
             f = pq.ParquetFile(path)
-            for batch in f.iter_batches(batch_size=batch_rows, columns=list(columns) if columns else None):
-                yield {name: batch.column(i).to_numpy(zero_copy_only=False)
-                       for i, name in enumerate(batch.schema.names)}
+            for g in range(f.metadata.num_row_groups):
+                table = f.read_row_group(g, columns=cols)
+                for batch in table.to_batches(max_chunksize=batch_rows):
+                    yield {name: batch.column(i).to_numpy(zero_copy_only=False)
+                           for i, name in enumerate(batch.schema.names)}
         except (OSError, pa.ArrowException) as exc:
             raise _corrupt(exc, path) from None
 

@@ -13,7 +13,7 @@ bound far inside the float range proves every sample finite. Where no bound can 
 signal class it does not know, or parameters so extreme that the bound overflows),
 :func:`check_finite` evaluates the run block by block, keeping nothing. Either way the loop
 checks each block again (:class:`SignalReference`), so a reference that escaped both still
-never reaches a controller.
+never reaches a controller: the run fails at that step, every row before it recorded.
 """
 
 from __future__ import annotations
@@ -24,8 +24,8 @@ import numpy as np
 
 from .. import signals
 
-__all__ = ["BLOCK", "NOT_FINITE", "NonFiniteReference", "evaluate", "magnitude_bound",
-           "check_finite", "SignalReference", "ArrayReference", "as_reference"]
+__all__ = ["BLOCK", "NOT_FINITE", "NonFiniteReference", "evaluate", "first_not_finite",
+           "magnitude_bound", "check_finite", "SignalReference", "ArrayReference", "as_reference"]
 
 #: steps per block of a full evaluation pass (8 bytes each: 512 KiB a block)
 BLOCK = 1 << 16
@@ -49,10 +49,11 @@ def evaluate(signal, dt: float, k0: int, k1: int) -> np.ndarray:
     return np.asarray(signal(t), dtype=np.float64)
 
 
-def _first_bad(values: np.ndarray, k0: int, dt: float) -> float | None:
+def first_not_finite(values: np.ndarray) -> int | None:
+    """Index of the first NaN or infinite value; None if all are finite."""
     if np.isfinite(values).all():
         return None
-    return (k0 + int(np.flatnonzero(~np.isfinite(values))[0])) * dt
+    return int(np.flatnonzero(~np.isfinite(values))[0])
 
 
 # -- a bound on |signal(t)| over [0, t_end] ---------------------------------------------------
@@ -119,18 +120,19 @@ def check_finite(signal, n_steps: int, dt: float) -> float | None:
     if n_steps <= 0 or magnitude_bound(signal, (n_steps - 1) * dt) is not None:
         return None
     for k0 in range(0, n_steps, BLOCK):
-        k1 = min(k0 + BLOCK, n_steps)
-        bad = _first_bad(evaluate(signal, dt, k0, k1), k0, dt)
+        with np.errstate(over="ignore", invalid="ignore"):  # found here, said once by the caller
+            bad = first_not_finite(evaluate(signal, dt, k0, min(k0 + BLOCK, n_steps)))
         if bad is not None:
-            return bad
+            return (k0 + bad) * dt
     return None
 
 
 # -- what the loop reads ----------------------------------------------------------------------
 
 class SignalReference:
-    """A signal as the loop's reference: ``values(k0, k1)`` evaluates that block (and raises
-    :class:`NonFiniteReference` for a NaN or infinite sample)."""
+    """A signal as the loop's reference: ``values(k0, k1)`` evaluates that block (the loop
+    runs up to its first non-finite value, if any, then fails with
+    :class:`NonFiniteReference`)."""
 
     def __init__(self, signal, dt: float, n_steps: int):
         self.signal = signal
@@ -138,11 +140,8 @@ class SignalReference:
         self.n = int(n_steps)
 
     def values(self, k0: int, k1: int) -> np.ndarray:
-        v = evaluate(self.signal, self.dt, k0, k1)
-        bad = _first_bad(v, k0, self.dt)
-        if bad is not None:
-            raise NonFiniteReference(bad)
-        return v
+        with np.errstate(over="ignore", invalid="ignore"):  # the loop reports it
+            return evaluate(self.signal, self.dt, k0, k1)
 
 
 class ArrayReference:
@@ -154,11 +153,7 @@ class ArrayReference:
         self.n = int(self._v.size)
 
     def values(self, k0: int, k1: int) -> np.ndarray:
-        v = self._v[k0:k1]
-        bad = _first_bad(v, k0, self.dt)
-        if bad is not None:
-            raise NonFiniteReference(bad)
-        return v
+        return self._v[k0:k1]
 
 
 def as_reference(reference, dt: float, n_steps: int | None):

@@ -29,7 +29,7 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from ..protocols import Channel, Controller, Plant, Sink
-from .reference import as_reference
+from .reference import NonFiniteReference, as_reference, first_not_finite
 
 TIME = Channel("t", "s", "time", "time since the start of the run")
 REFERENCE = Channel("reference", "", "reference", "the reference signal the controller tracks")
@@ -224,6 +224,9 @@ def run_loop(*, reference, dt: float, plant: Plant, controller: Controller,
         while k < n:
             k1 = min(k + block, n)
             r, r0 = refs.values(k, k1), k
+            bad = first_not_finite(r)
+            if bad is not None:  # run up to it, then fail
+                k1 = k + bad
             while k < k1:  # up to the next multiple of 64 steps per call
                 k += ex.run(k, r, k - r0, min(((k >> 6) + 1) << 6, k1) - k)
                 if ex.end is not None:
@@ -239,6 +242,8 @@ def run_loop(*, reference, dt: float, plant: Plant, controller: Controller,
             emit()
             if ex.end is not None:
                 break
+            if bad is not None:
+                raise NonFiniteReference(k * dt)
         if ex.end == "interrupt":
             interrupt = stop.signal
             status, reason = "aborted", f"interrupted by {interrupt}"

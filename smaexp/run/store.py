@@ -152,6 +152,8 @@ def repair(run_dir: Path) -> dict[str, Any]:
     if status in ("running", "completed") or not (run_dir / PARTS).is_dir():
         raise SmaexpError(f"run is {status} with no parts to merge: nothing to repair", file=str(run_dir))
     compact(run_dir, {"smaexp.status": status})
+    from .artifacts import WEIGHTS_FILE, WEIGHTS_PARTS  # an adaptive controller's weights, if any
+    compact(run_dir, parts_dir=WEIGHTS_PARTS, target=WEIGHTS_FILE)
     try:
         n = signals_rows(run_dir)
     except DataFileError:

@@ -1,0 +1,108 @@
+"""Metrics from a dataset read a chunk at a time (smaexp.analysis.stream_metrics) against
+``metrics.summary`` on the whole arrays as the oracle: the same floats for any chunking, with
+steps, skip and window; the chunk-invariant sum against ``math.fsum`` (exactly rounded)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from smaexp.analysis import metrics as M
+from smaexp.analysis.stream_metrics import summary_chunks
+from smaexp.protocols import Channel
+from smaexp.run import store
+from smaexp.run.session import tracking_metrics
+from smaexp.signals import Staircase
+
+
+def _same(a: dict, b: dict) -> None:
+    assert a.keys() == b.keys()
+    for k in a:
+        assert a[k] == b[k] or (a[k] != a[k] and b[k] != b[k]), (k, a[k], b[k])
+
+
+def _chunked(t, r, y, cuts):
+    edges = sorted(set(int(c) for c in cuts if 0 < c < len(t)))
+    return lambda: zip(np.split(t, edges), np.split(r, edges), np.split(y, edges))
+
+
+def _staircase_run(n=6000, dt=0.01, seed=0, nan_every=None):
+    """A staircase reference and a first-order response with noise (the thesis's step runs)."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(n) * dt
+    r = Staircase(levels=[2.0, 8.0, 4.0, 12.0, 6.0], times=[5.0, 20.0, 32.0, 45.0])(t)
+    y = np.empty(n)
+    y[0] = 2.0
+    a = dt / 0.8
+    for k in range(1, n):
+        y[k] = y[k - 1] + a * (r[k - 1] - y[k - 1])
+    y = y + rng.normal(0.0, 0.02, n)
+    if nan_every:
+        y[::nan_every] = np.nan
+    return t, r, y
+
+
+T, R, Y = _staircase_run(nan_every=97)
+
+
+@settings(max_examples=60, deadline=None)
+@given(cuts=st.lists(st.integers(1, 5999), max_size=15),
+       skip=st.sampled_from([0.0, 3.0, 21.5]),
+       window=st.sampled_from([None, (1.0, 55.0), (19.0, 33.0), (44.99, 60.0)]),
+       steps=st.booleans())
+def test_chunked_summary_equals_summary(cuts, skip, window, steps):
+    kw = dict(skip=skip, window=window, steps=steps)
+    _same(summary_chunks(_chunked(T, R, Y, cuts), **kw), M.summary(T, R, Y, **kw))
+
+
+def test_steps_that_cross_many_chunks_and_chunks_holding_many_steps():
+    t, r, y = _staircase_run(n=6000, seed=3)
+    for cuts in (range(1, 6000), [2999], range(0, 6000, 7)):   # one sample a chunk; two; many
+        _same(summary_chunks(_chunked(t, r, y, cuts), steps=True, band=0.05, tail=0.3),
+              M.summary(t, r, y, steps=True, band=0.05, tail=0.3))
+
+
+def test_chunked_sum_is_chunk_invariant_and_close_to_the_exact_sum():
+    x = np.random.default_rng(5).normal(1.0, 3.0, 3 * M.SUM_CHUNK + 12345)
+    whole = M.ChunkedSum()
+    whole.add(x)
+    pieces = M.ChunkedSum()
+    for part in np.array_split(x, 37):
+        pieces.add(part)
+    assert pieces.sum() == whole.sum() and pieces.n == x.size
+    assert abs(whole.sum() - math.fsum(x)) <= 1e-12 * math.fsum(np.abs(x))
+    small = x[:1000]
+    acc = M.ChunkedSum()
+    acc.add(small)
+    assert acc.mean() == np.mean(small)  # up to one chunk: exactly numpy's mean
+
+
+def test_run_metrics_from_a_dataset_of_many_row_groups(tmp_path):
+    """A dataset as the sink writes it (parts, then row groups of 65536 rows): the session's
+    metrics read it a row group at a time and equal summary() on the whole columns."""
+    t, r, y = _staircase_run(n=150_000, dt=0.0004, seed=1, nan_every=1001)
+    chans = [Channel("t", "s", "time", ""), Channel("reference", "mm", "reference", ""),
+             Channel("displacement", "mm", "measurement", "")]
+    sink = store.ParquetSink(tmp_path, part_rows=20_000, flush_interval_s=1e9)
+    sink.open("run-m", chans, {})
+    for a in range(0, t.size, 4000):
+        sink.write({"t": t[a:a + 4000], "reference": r[a:a + 4000], "displacement": y[a:a + 4000]})
+    assert sink.close("completed") == t.size
+    got = tracking_metrics(tmp_path, "displacement", "mm", steps=True)
+    want = M.summary(t, r, y, steps=True)
+    assert got.pop("tracks") == "displacement" and got.pop("unit") == "mm"
+    _same(got, want)
+    assert got["n_steps"] == 4 and got["n_ignored"] == 150
+    _same({k: v for k, v in tracking_metrics(tmp_path, "displacement", "mm", skip=20.0).items()
+           if k not in ("tracks", "unit")}, M.summary(t, r, y, skip=20.0))
+
+
+def test_window_errors_are_summarys():
+    with pytest.raises(ValueError, match="window"):
+        summary_chunks(_chunked(T, R, Y, []), window=(3.0, 1.0))
+    with pytest.raises(ValueError, match="skip"):
+        summary_chunks(_chunked(T, R, Y, []), skip=-1.0)
