@@ -10,7 +10,9 @@ identification-error log for ``fit_rms``; tracemalloc for "nothing grows with th
 from __future__ import annotations
 
 import math
+import os
 import shutil
+import signal
 import tracemalloc
 
 import numpy as np
@@ -27,7 +29,7 @@ from smaexp.protocols import Channel
 from smaexp.run import dataset, store
 from smaexp.run.artifacts import WeightsWriter, identification_fit
 from smaexp.run.reference import (NOT_FINITE, check_finite, evaluate, magnitude_bound)
-from smaexp.run.runner import channels_of, run_loop
+from smaexp.run.runner import StopFlag, channels_of, interrupts, run_loop
 from smaexp.run.session import execute
 from smaexp.spec import loads_spec
 from tests.conftest import SMALL_SPEC
@@ -141,6 +143,29 @@ def test_a_reference_that_escapes_the_checks_fails_the_run_in_the_loop():
     assert res.status == "failed" and NOT_FINITE in res.reason and "t = 0.5 s" in res.reason
     t = np.concatenate([b["t"] for b in sink.blocks])
     assert res.n_steps == t.size == 500 and np.array_equal(t, np.arange(500) * 0.001)
+
+
+def test_a_second_signal_inside_a_sink_write_gives_every_sink_every_row_once():
+    """The second Ctrl-C lands while a block is being handed over: it takes effect once every
+    sink has the block (formerly a block could reach one sink and not the next, or be written
+    twice by the final hand-over)."""
+    class Interrupting(_Keep):
+        def write(self, block):
+            super().write(block)
+            if len(self.blocks) == 3:
+                os.kill(os.getpid(), signal.SIGINT)
+                os.kill(os.getpid(), signal.SIGINT)
+    first, second = Interrupting(), _Keep()
+    flag = StopFlag()
+    with interrupts(flag):
+        res = run_loop(reference=S.Constant(value=1.0), n_steps=100_000, dt=1e-3, plant=_Plant(),
+                       controller=_Ctrl(), safety=None, sinks=[first, second], seed=0, stop=flag,
+                       block_rows=100)
+    assert res.status == "aborted" and "cleanup skipped" in res.reason
+    for sink in (first, second):
+        steps = np.concatenate([b["step"] for b in sink.blocks])
+        assert np.array_equal(steps, np.arange(res.n_steps))
+    assert 300 <= res.n_steps < 100_000
 
 
 def _peak_traced(n: int) -> int:
@@ -314,9 +339,12 @@ def test_weights_stream_in_parts_and_merge_to_the_whole_history(tmp_path):
     W = np.random.default_rng(0).normal(size=(40, 3))
     ctrl = _Drains(t, W)
     writer = WeightsWriter(ctrl, tmp_path, "run-w")
-    for m in (7, 0, 13, 1):
+    for m in (3, 0, 5, 1):
         ctrl.record(m)
-        writer.drain()
+        writer.collect()
+        ctrl.record(m)
+        writer.collect()
+        writer.flush()
     assert len(list((tmp_path / "weights.parts").glob("part-*.parquet"))) == 3  # none for nothing
     ctrl.record(100)
     assert writer.close() == "weights.parquet"

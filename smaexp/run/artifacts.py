@@ -6,11 +6,11 @@ themselves do no I/O: they hand over their weight records and ``models()``).
   for the upper triangle i <= j of the K x K matrix (row i = down switch s_i, column j = up
   switch s_j, Table 3's layout, 0-based). GLO-MAP: ``c0..c{n-1}`` (C of eq. (37), node-major)
   and, with a rate model, ``rate_c0..`` (eq. (42)). The schema metadata says which
-  (``smaexp.kind``, ``smaexp.layout``). Written as the run goes (:class:`WeightsWriter`): each
-  time the dataset is flushed, the records since the last time (``drain_weights()``) become a
-  part file ``weights.parts/part-NNNNN.parquet``, merged into ``weights.parquet`` at close like
-  the dataset's parts; a controller without ``drain_weights`` hands over its whole
-  ``weights_history()`` at close instead.
+  (``smaexp.kind``, ``smaexp.layout``). Written as the run goes (:class:`WeightsWriter`): the
+  controller's records (``drain_weights()``, taken after every block) become a part file
+  ``weights.parts/part-NNNNN.parquet`` each time the dataset is flushed, merged into
+  ``weights.parquet`` at close like the dataset's parts; a controller without
+  ``drain_weights`` hands over its whole ``weights_history()`` at close instead.
 - ``models/inverse_kp.json`` (or ``models/inverse_glomap.json`` and
   ``models/inverse_glomap_rate.json``): the final model as a model file
   (:func:`smaexp.models.files.save_model`) with provenance: the run id, input column
@@ -55,9 +55,11 @@ def has_artifacts(ctrl) -> bool:
 class WeightsWriter:
     """``weights.parquet`` of ``ctrl``, written in parts as the run goes (module docstring).
 
-    ``drain()`` (the session calls it at every flush of the dataset) writes the records since
-    the last call as one part file; ``close()`` drains the rest and merges the parts. Memory:
-    the records of one flush interval.
+    ``collect()`` takes the controller's records since the last call (``drain_weights()``;
+    the session calls it after every block, in the loop's thread, the controller's own);
+    ``flush()`` writes what was collected as one part file (at every flush of the dataset,
+    possibly in the dataset's writer thread); ``close()`` collects and writes the rest and
+    merges the parts. Memory: the records of one flush interval.
     """
 
     def __init__(self, ctrl, run_dir, run_id: str):
@@ -68,6 +70,7 @@ class WeightsWriter:
         self.metadata = {"smaexp.kind": ctrl.kind, "smaexp.layout": layout, "smaexp.run_id": run_id,
                          "smaexp.weights_every_s": repr(float(ctrl.weights_every_s))}
         self.streams = hasattr(ctrl, "drain_weights")
+        self._pending: list[tuple] = []
         self._n_parts = 0
 
     def _table(self, t, W, names) -> pa.Table:
@@ -76,13 +79,18 @@ class WeightsWriter:
             cols[name] = pa.array(W[:, k] if W.size else np.zeros(0), type=pa.float64())
         return pa.table(cols).replace_schema_metadata(self.metadata)
 
-    def drain(self) -> None:
-        if not self.streams:
+    def collect(self) -> None:
+        if self.streams:
+            t, W, names = self.ctrl.drain_weights()
+            if len(t):
+                self._pending.append((np.asarray(t, dtype=np.float64), np.asarray(W, dtype=np.float64), names))
+
+    def flush(self) -> None:
+        pending, self._pending = self._pending, []  # one swap: collect() may run meanwhile
+        if not pending:
             return
-        t, W, names = self.ctrl.drain_weights()
-        if not len(t):
-            return
-        table = self._table(t, W, names)
+        table = self._table(np.concatenate([p[0] for p in pending]),
+                            np.concatenate([p[1] for p in pending]), pending[0][2])
         parts = self.run_dir / WEIGHTS_PARTS
         parts.mkdir(exist_ok=True)
         atomic_write(parts / f"part-{self._n_parts:05d}.parquet", lambda tmp: pq.write_table(table, tmp))
@@ -93,7 +101,8 @@ class WeightsWriter:
         its name in the run folder."""
         target = self.run_dir / WEIGHTS_FILE
         if self.streams:
-            self.drain()
+            self.collect()
+            self.flush()
             if dataset.compact(self.run_dir, parts_dir=WEIGHTS_PARTS, target=WEIGHTS_FILE) is not None:
                 return WEIGHTS_FILE
             names = self.ctrl.weight_names()

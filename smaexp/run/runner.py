@@ -8,13 +8,12 @@ previous plant step), and the command computed from them, which the plant then a
 Structure (memory flat in run length): the run goes in blocks of at most ``block_rows`` steps.
 For each block the loop evaluates the reference over the block (:mod:`smaexp.run.reference`),
 has an *executor* take the steps, and hands the block's columns to the sinks; nothing that
-grows with the run is kept. The executor runs up to 64 steps per call; between calls the loop
-paces against the wall clock (``pace``) and ends a block early once ``max_block_wall_s`` of
-wall time has passed, so sinks see data at least that often. :class:`PythonSteps` is the
-executor: one Python call of the controller, the safety check and the plant per step (its
-plants and controllers return fresh dicts, kept until the block is handed over and turned into
-column arrays then, which is cheaper than per-sample appends to arrays). Another executor (a
-compiled one) offers the same ``start``/``run``/``take``/``drive_zero`` methods.
+grows with the run is kept. The executor runs up to 64 steps per call (one with a real-time
+pacer); between calls the loop paces against the wall clock (``pace``) and ends a block early
+once ``max_block_wall_s`` of wall time has passed, so sinks see data at least that often. The
+executor (:mod:`smaexp.run.steps`; :class:`~smaexp.run.steps.PythonSteps` by default: one Python
+call of the controller, the safety check and the plant per step) is the seam for another one,
+a compiled loop, say: the reference, the sinks and the pacing stay here.
 """
 
 from __future__ import annotations
@@ -23,13 +22,15 @@ import math
 import signal
 import threading
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from ..protocols import Channel, Controller, Plant, Sink
+from ..protocols import Channel, Controller, Plant, PlantFault, Sink
 from .reference import NonFiniteReference, as_reference, first_not_finite
+from .steps import PythonSteps
 
 TIME = Channel("t", "s", "time", "time since the start of the run")
 REFERENCE = Channel("reference", "", "reference", "the reference signal the controller tracks")
@@ -57,22 +58,47 @@ class LoopResult:
 
 
 class StopFlag:
-    """Set from a signal handler; read by the loop once per step."""
+    """Set from a signal handler; read by the loop once per step.
+
+    ``held()``: a block that must be handed to every sink whole (or not at all) runs inside it;
+    a second signal arriving meanwhile raises its ``KeyboardInterrupt`` when the block is done,
+    so no block is written twice, lost between the executor and the sinks, or given to one sink
+    and not the next."""
 
     def __init__(self) -> None:
         self.signal: str | None = None
         self.count = 0
+        self._held = 0
+        self._pending = False
 
     def set(self, name: str) -> None:
         self.count += 1
         self.signal = self.signal or name
 
+    def interrupt(self) -> None:
+        """What a second signal does: ``KeyboardInterrupt`` now, or when ``held()`` ends."""
+        if self._held:
+            self._pending = True
+        else:
+            raise KeyboardInterrupt(self.signal or "SIGINT")
+
+    @contextmanager
+    def held(self):
+        self._held += 1
+        try:
+            yield
+        finally:
+            self._held -= 1
+            if self._pending and not self._held:
+                self._pending = False
+                raise KeyboardInterrupt(self.signal or "SIGINT")
+
 
 class interrupts:
     """Context manager: SIGINT/SIGTERM ask the loop to stop after the current step.
 
-    A second signal raises ``KeyboardInterrupt`` so the caller skips the rest of the cleanup
-    (the part files already written stay readable).
+    A second signal raises ``KeyboardInterrupt`` (see :meth:`StopFlag.held`) so the caller
+    skips the rest of the cleanup (the part files already written stay readable).
     """
 
     def __init__(self, flag: StopFlag):
@@ -80,10 +106,9 @@ class interrupts:
         self._old: dict[int, Any] = {}
 
     def _handler(self, signum, frame):
-        name = signal.Signals(signum).name
-        self.flag.set(name)
+        self.flag.set(signal.Signals(signum).name)
         if self.flag.count >= 2:
-            raise KeyboardInterrupt(name)
+            self.flag.interrupt()
 
     def __enter__(self):
         if threading.current_thread() is threading.main_thread():
@@ -100,7 +125,8 @@ class interrupts:
 def channels_of(reference_unit: str, plant: Plant, controller: Controller) -> list[Channel]:
     """The dataset's columns: t, reference, the plant's, voltage, then the controller's extras."""
     ref = Channel(REFERENCE.name, reference_unit, REFERENCE.role, REFERENCE.description)
-    chans = [TIME, ref, *plant.channels, VOLTAGE, *controller.channels]
+    drive = tuple(getattr(plant, "drive_channels", ()))  # a PWM rig's duty, recorded with the command
+    chans = [TIME, ref, *plant.channels, VOLTAGE, *drive, *controller.channels]
     names = [c.name for c in chans]
     dup = {n for n in names if names.count(n) > 1}
     if dup:
@@ -108,119 +134,68 @@ def channels_of(reference_unit: str, plant: Plant, controller: Controller) -> li
     return chans
 
 
-class PythonSteps:
-    """The Python block executor (the reference implementation of a step).
-
-    ``start(seed)`` resets the plant and the controller; ``run(k, ref, i, m)`` takes up to
-    ``m`` steps from step ``k`` with the reference values ``ref[i:i + m]`` and returns how many
-    it took (fewer when the run ends there: ``end`` is then ``"interrupt"`` or ``"trip"``);
-    ``take()`` returns the rows taken since the last call as columns; ``drive_zero()`` applies
-    0 V once more (see :func:`_drive_zero`). Each row holds the measurement the step started
-    from and the command computed from it (the timing convention of the module docstring).
-    """
-
-    def __init__(self, plant: Plant, controller: Controller, safety: Any, stop: StopFlag, dt: float):
-        self.plant, self.controller, self.safety, self.stop = plant, controller, safety, stop
-        self.dt = dt
-        self.plant_names = [c.name for c in plant.channels]
-        self.ctrl_names = ["voltage"] + [c.name for c in controller.channels]
-        self.end: str | None = None
-        self._metas: list[dict] = []
-        self._cmds: list[dict] = []
-
-    def start(self, seed: int | None) -> None:
-        self.meas = self.plant.reset(seed=seed)
-        self.controller.reset()
-
-    def run(self, k: int, ref: np.ndarray, i: int, m: int) -> int:
-        dt, stop, safety = self.dt, self.stop, self.safety
-        step_c, step_p = self.controller.step, self.plant.step
-        check = safety.check if safety is not None else None
-        keep_meas, keep_cmd = self._metas.append, self._cmds.append
-        meas = self.meas
-        k_start = k
-        for r in ref[i:i + m].tolist():
-            t = k * dt
-            cmd = step_c(t, r, meas, dt)
-            if check is not None:
-                v = check(t, meas, cmd["voltage"])
-                if v != cmd["voltage"]:
-                    cmd = dict(cmd)
-                    cmd["voltage"] = v
-            if stop.signal is not None:  # interrupted: this step commands 0 V, then the run ends
-                cmd = dict(cmd)
-                cmd["voltage"] = 0.0
-                self.end = "interrupt"
-            keep_meas(meas)
-            keep_cmd(cmd)
-            k += 1
-            if self.end is not None:
-                break
-            if check is not None and safety.trip is not None:
-                self.end = "trip"
-                break
-            meas = step_p(cmd["voltage"], dt)
-        self.meas = meas
-        return k - k_start
-
-    def take(self) -> tuple[int, dict[str, np.ndarray]]:
-        metas, cmds = self._metas, self._cmds
-        n = min(len(metas), len(cmds))  # an interrupt may land between the two appends
-        cols = {name: np.array([m[name] for m in metas[:n]], dtype=np.float64) for name in self.plant_names}
-        for name in self.ctrl_names:
-            cols[name] = np.array([c[name] for c in cmds[:n]], dtype=np.float64)
-        self._metas, self._cmds = [], []
-        return n, cols
-
-    def drive_zero(self) -> None:
-        _drive_zero(self.plant.step, self.dt)
-
-
 def run_loop(*, reference, dt: float, plant: Plant, controller: Controller,
              safety: Any, sinks: Sequence[Sink], seed: int | None, n_steps: int | None = None,
              stop: StopFlag | None = None, block_rows: int = 1000, max_block_wall_s: float = 0.1,
              on_block: Callable[[int, int], None] | None = None, pace: float | None = None,
-             executor: Any = None) -> LoopResult:
+             pacer: Any = None, executor: Any = None) -> LoopResult:
     """Run ``n_steps`` steps (default: ``len(reference)``). Sinks must already be open (with
     :func:`channels_of`'s columns); the caller closes them.
 
     ``reference`` is a signal (:mod:`smaexp.signals`, evaluated block by block at ``k dt``;
     ``n_steps`` required) or an array of the run's reference values. A value that is not
-    finite fails the run (see :mod:`smaexp.run.reference`; the session proves it finite
-    before the run starts).
+    finite fails the run at that step (see :mod:`smaexp.run.reference`; the session proves the
+    reference finite before the run starts).
 
     ``safety.check(t, meas, voltage) -> voltage`` may return 0 and set ``safety.trip``; the trip
     ends the run (aborted) after the zero-voltage row has been recorded.
 
     ``pace`` ties simulated time to the wall clock (1.0 = real time, 10 = ten times faster,
-    None = as fast as possible); it is checked every 64 steps. ``executor`` takes the steps
-    (default :class:`PythonSteps` over ``plant``, ``controller`` and ``safety``).
+    None = as fast as possible); it is checked every 64 steps.
+
+    Real-time plants (a rig): ``pacer`` (:class:`smaexp.run.realtime.Pacer`) starts each step
+    at its absolute deadline; a missed-deadline burst ends the run like an interrupt (that
+    step commands 0 V). A :class:`~smaexp.protocols.PlantFault` from the plant (a link fault)
+    ends the run ``aborted``: a last row at the next step records NaN readings (no sample came)
+    and 0 V (none if the fault came after the last step). The plant's ``drive(voltage)``
+    channels are recorded with each command, and its ``close()`` is called when the loop ends,
+    whatever the outcome.
+
+    ``executor`` takes the steps (:mod:`smaexp.run.steps`; default
+    :class:`~smaexp.run.steps.PythonSteps` over ``plant``, ``controller``, ``safety``, ``pacer``).
     """
     refs = as_reference(reference, dt, n_steps)
     n = refs.n
     stop = stop or StopFlag()
-    ex = executor if executor is not None else PythonSteps(plant, controller, safety, stop, dt)
-    ex.start(seed)
+    ex = executor if executor is not None else PythonSteps(plant, controller, safety, stop, dt, pacer)
+    chunk = 1 if pacer is not None else 64  # live: blocks go out by wall time at every step
 
     status, reason, interrupt = "completed", None, None
     block = max(1, int(block_rows))
     k = 0                      # steps taken
     emitted = 0                # steps handed to the sinks
     r, r0 = np.zeros(0), 0     # the current block's reference values, from step r0
-    t_start = time.perf_counter()
-    t_block = t_start
+    t_start = t_block = time.perf_counter()
 
-    def emit() -> None:  # the rows taken since the last call (all in the current block)
+    def emit() -> None:  # the rows taken since the last call, to every sink, exactly once
         nonlocal emitted, t_block
-        rows, cols = ex.take()
-        k0, k1 = emitted, emitted + rows
-        emitted, t_block = k1, time.perf_counter()
-        if rows:
-            _emit(sinks, k0, k1, dt, r[k0 - r0:k1 - r0], cols)
-            if on_block is not None:
-                on_block(k1, n)
+        with stop.held():
+            rows, cols = ex.take()
+            if not rows:
+                return
+            k0, k1 = emitted, emitted + rows
+            ref = r[max(k0 - r0, 0):k1 - r0]
+            if ref.size < rows:  # a plant fault's row after the block's last step
+                ref = np.concatenate([ref, refs.values(k1 - (rows - ref.size), k1)])
+            emitted, t_block = k1, time.perf_counter()
+            _emit(sinks, k0, k1, dt, ref, cols)
+        if on_block is not None:
+            on_block(k1, n)
 
     try:
+        ex.start(seed)
+        t_start = t_block = time.perf_counter()
+        bad = None
         while k < n:
             k1 = min(k + block, n)
             r, r0 = refs.values(k, k1), k
@@ -228,7 +203,7 @@ def run_loop(*, reference, dt: float, plant: Plant, controller: Controller,
             if bad is not None:  # run up to it, then fail
                 k1 = k + bad
             while k < k1:  # up to the next multiple of 64 steps per call
-                k += ex.run(k, r, k - r0, min(((k >> 6) + 1) << 6, k1) - k)
+                k += ex.run(k, r, k - r0, min(((k // chunk) + 1) * chunk, k1) - k)
                 if ex.end is not None:
                     break
                 now = time.perf_counter()
@@ -247,8 +222,14 @@ def run_loop(*, reference, dt: float, plant: Plant, controller: Controller,
         if ex.end == "interrupt":
             interrupt = stop.signal
             status, reason = "aborted", f"interrupted by {interrupt}"
+        elif ex.end == "behind":
+            status, reason = "aborted", ex.behind
         elif ex.end == "trip":
             status, reason = "aborted", safety.trip["reason"]
+    except PlantFault as exc:  # the rig's link failed: no sample for the next step; record it at 0 V
+        status, reason = "aborted", str(exc)
+        if emitted + ex.buffered() < n:
+            ex.fault_row()
     except KeyboardInterrupt as exc:  # a second signal: stop at once, keep what is buffered
         interrupt = str(exc) or "SIGINT"
         status, reason = "aborted", f"interrupted by {interrupt} (cleanup skipped)"
@@ -257,23 +238,20 @@ def run_loop(*, reference, dt: float, plant: Plant, controller: Controller,
     wall = time.perf_counter() - t_start
     if status != "completed":
         ex.drive_zero()
+    close = getattr(plant, "close", None)
+    if close is not None:  # hardware: drive 0 and release it (a rig's port)
+        try:
+            close()
+        except Exception as exc:  # noqa: BLE001 - a run that ended otherwise keeps its first reason
+            if status == "completed":
+                status, reason = "failed", f"closing the plant: {type(exc).__name__}: {exc}"
     try:
-        emit()  # rows taken since the last block (a failure or a second signal in mid-block)
+        emit()  # rows taken since the last block (a fault, a failure or a second signal in mid-block)
     except Exception as exc:  # a sink failing now: keep the first reason
         if status == "completed" or reason is None:
             status, reason = "failed", f"{type(exc).__name__}: {exc}"
     return LoopResult(status=status, reason=reason, n_steps=emitted, wall_s=wall,
                       trip=getattr(safety, "trip", None), interrupt=interrupt, dt=dt)
-
-
-def _drive_zero(step_p, dt: float) -> None:
-    """Apply 0 V once more after a run that did not complete (a trip, an interrupt, a failure):
-    the last recorded command was 0 V (or the run failed) and the plant must get it too; on a
-    live rig this is what switches the heater off. Its measurement is not recorded."""
-    try:
-        step_p(0.0, dt)
-    except Exception:  # noqa: BLE001 - the run is already ending for another reason
-        pass
 
 
 def _emit(sinks, k0: int, k1: int, dt: float, ref: np.ndarray, cols: dict[str, np.ndarray]) -> None:
