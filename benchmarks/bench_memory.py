@@ -5,8 +5,9 @@
 Runs ``smaexp run SPEC --set duration=D`` in a child process for each duration and prints its
 peak resident set size (``ru_maxrss`` of that child, from ``os.wait4``) and wall time, then the
 ratio of the longest run's peak to the shortest's (target <= 1.3 for 6000 s against 600 s).
-Then it starts a 100000 s run and prints how long it took to start (its first part file on
-disk: the build, the checks and the first block), and stops it with SIGINT.
+Then it starts a 100000 s run and a 60 s run and prints how long each took to start (the first
+part file on disk: imports, the build and its checks, the first second of the loop), and
+stops them with SIGINT: a long run must start as promptly as a short one.
 
 ``--day`` adds a 24 h run at 1 kHz (``duration=86400``, 86.4 M steps: at ~4.5 us a step, 7-10
 minutes of CPU, about 7 GB of dataset, twice that on disk while the parts are merged); run it
@@ -104,9 +105,10 @@ def main() -> None:
             print(f"ratio     peak(86400 s) / peak({min(durations):g} s) = "
                   f"{peaks[86400.0] / peaks[min(durations)]:.3f}")
         if not args.no_start:
-            s = time_to_start(args.spec, START_DURATION, data)
-            print(f"start     duration {START_DURATION} s: first part on disk after "
-                  + (f"{s:.2f} s" if s is not None else "more than 60 s (did not start)"))
+            for d in (START_DURATION, 60):
+                s = time_to_start(args.spec, d, data)
+                print(f"start     duration {d:>8g} s: first part on disk after "
+                      + (f"{s:.2f} s" if s is not None else "more than 60 s (did not start)"), flush=True)
     finally:
         if tmp is not None:
             tmp.cleanup()

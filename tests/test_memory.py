@@ -233,22 +233,36 @@ def test_datasets_equal_the_former_runners(tmp_path, text):
         assert got.column(name).to_numpy().tobytes() == col.tobytes(), name
 
 
-def test_fit_errors_from_the_dataset_match_the_controllers_log(tmp_path):
+def _former_identification_rms(e, d, t_last, last_s=None, window=None):
+    """The controllers' former identification_rms over their per-step error log, on the
+    dataset's whole columns (e = model_error, d = displacement)."""
+    if window is not None:
+        e = np.where((window[0] <= d) & (d <= window[1]), e, np.nan)
+    if last_s is not None and e.size and t_last > 0:
+        dt = t_last / max(e.size - 1, 1)
+        e = e[-max(int(round(last_s / dt)), 1):]
+    e = e[np.isfinite(e)]
+    return float(np.sqrt(np.mean(e * e))) if e.size else math.nan
+
+
+def test_fit_errors_from_the_dataset_match_the_former_per_step_log(tmp_path):
     text = INVERSE.replace("{kind: staircase, levels: [30.0, 90.0, 60.0], times: [2.0, 5.0]}",
                            "{kind: sine, offset: 55.0, amplitude: 35.0, frequency_hz: 0.1}")
     loaded = loads_spec(text, "spec.yaml")
     b = build(loaded)
     out = execute(loaded, tmp_path / "data", built=b)
     df = store.load_signals(out.run_dir)
-    tail = df["displacement"].to_numpy()[-len(df) // 4:]
+    e, d, t_last = df["model_error"].to_numpy(), df["displacement"].to_numpy(), df["t"].iloc[-1]
+    tail = d[-len(d) // 4:]
     assert 0 < np.mean((tail >= 1.0) & (tail <= 15.0)) < 1  # the window matters here
-    ctrl = b.controller
-    fit = identification_fit(out.run_dir, ctrl.adapt_range)
-    quarter = ctrl._t_last / 4.0
-    assert fit["fit_rms_window_s"] == quarter
-    assert fit["fit_rms"] == pytest.approx(ctrl.identification_rms(quarter, in_window=True), rel=1e-12)
-    assert fit["fit_rms_whole_run"] == pytest.approx(ctrl.identification_rms(), rel=1e-12)
+    fit = identification_fit(out.run_dir, b.controller.adapt_range)
+    assert fit["fit_rms_window_s"] == t_last / 4.0
+    want = _former_identification_rms(e, d, t_last, t_last / 4.0, (1.0, 15.0))
+    assert fit["fit_rms"] == pytest.approx(want, rel=1e-13)
+    assert fit["fit_rms_whole_run"] == pytest.approx(_former_identification_rms(e, d, t_last), rel=1e-13)
     assert fit["fit_rms"] != pytest.approx(fit["fit_rms_whole_run"], rel=1e-3)
+    if hasattr(b.controller, "identification_errors"):  # the per-step log, while controllers keep one
+        assert np.array_equal(b.controller.identification_errors(), e, equal_nan=True)
     w = pq.read_table(out.run_dir / "weights.parquet")
     assert w.num_rows == 80 and w.schema.metadata[b"smaexp.kind"] == b"kp"
 
@@ -329,7 +343,7 @@ class _Drains:
         self.made = min(self.made + m, self.t.size)
 
     def drain_weights(self):
-        out = (self.t[self.i:self.made], self.W[self.i:self.made], self.weight_names())
+        out = (self.t[self.i:self.made], self.W[self.i:self.made])
         self.i = self.made
         return out
 

@@ -81,9 +81,11 @@ class WeightsWriter:
 
     def collect(self) -> None:
         if self.streams:
-            t, W, names = self.ctrl.drain_weights()
-            if len(t):
-                self._pending.append((np.asarray(t, dtype=np.float64), np.asarray(W, dtype=np.float64), names))
+            rec = self.ctrl.drain_weights()  # (t, W), or (t, W, names)
+            if len(rec[0]):
+                names = list(rec[2]) if len(rec) > 2 else self.ctrl.weight_names()
+                self._pending.append((np.asarray(rec[0], dtype=np.float64),
+                                      np.asarray(rec[1], dtype=np.float64), names))
 
     def flush(self) -> None:
         pending, self._pending = self._pending, []  # one swap: collect() may run meanwhile

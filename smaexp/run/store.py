@@ -23,7 +23,7 @@ import shutil
 import socket
 import time
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any, Mapping
 
 from ..errors import DataFileError, RunNotFound, SmaexpError
 from .dataset import (PARTS, ROW_GROUP_ROWS, SIGNALS, ParquetSink, arrow_schema,  # noqa: F401
