@@ -17,7 +17,7 @@ samples before ``t[0] + skip``, e.g. the first period while an adaptive law conv
 both, the samples must satisfy both.
 
 Sums. Every mean here is a :class:`ChunkedSum`: the values are added ``SUM_CHUNK`` at a time
-(numpy's pairwise sum within a chunk, the chunk sums in order), so the result does not depend
+(:mod:`smaexp.analysis.sums`), so the result does not depend
 on whether the data come as one array or a chunk at a time; :mod:`smaexp.analysis.stream_metrics`
 computes :func:`summary` from a dataset read a row group at a time with the same floats. Up to
 ``SUM_CHUNK`` values it is exactly ``np.mean``.
@@ -29,62 +29,14 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from .sums import SUM_CHUNK, ChunkedSum, chunked_mean as _chunked_mean
+
 __all__ = [
     "error_stats", "rms_error", "max_error", "mean_error",
     "rise_time", "overshoot", "settling_time", "steady_state_error",
     "StepSegment", "StepMetrics", "step_segments", "step_metrics",
     "hysteresis_loop_area", "summary", "step_summary", "ChunkedSum", "SUM_CHUNK",
 ]
-
-#: values per chunk of a :class:`ChunkedSum`
-SUM_CHUNK = 65536
-
-
-class ChunkedSum:
-    """A float64 sum that is the same whether its values arrive at once or in pieces: the
-    values are cut into chunks of ``SUM_CHUNK`` (counted from the first value added), each
-    chunk summed by ``np.sum`` and the chunk sums added in order. Holds at most one chunk."""
-
-    def __init__(self) -> None:
-        self.n = 0
-        self._total = 0.0
-        self._pending: list[np.ndarray] = []
-        self._n_pending = 0
-
-    def add(self, values) -> None:
-        x = np.asarray(values, dtype=np.float64).reshape(-1)
-        self.n += x.size
-        i = 0
-        if self._n_pending:
-            need = SUM_CHUNK - self._n_pending
-            if x.size < need:
-                self._pending.append(x)
-                self._n_pending += x.size
-                return
-            self._total += float(np.sum(np.concatenate([*self._pending, x[:need]])))
-            self._pending, self._n_pending = [], 0
-            i = need
-        while x.size - i >= SUM_CHUNK:
-            self._total += float(np.sum(x[i:i + SUM_CHUNK]))
-            i += SUM_CHUNK
-        if i < x.size:
-            self._pending.append(x[i:].copy())
-            self._n_pending = x.size - i
-
-    def sum(self) -> float:
-        if not self._n_pending:
-            return self._total
-        return self._total + float(np.sum(np.concatenate(self._pending)))
-
-    def mean(self) -> float:
-        return self.sum() / self.n if self.n else float("nan")
-
-
-def _chunked_mean(values) -> float:
-    acc = ChunkedSum()
-    acc.add(values)
-    return acc.mean()
-
 
 def _arrays(*arrays):
     out = [np.asarray(a, dtype=np.float64) for a in arrays]

@@ -8,7 +8,7 @@ the data once for the error metrics and, with ``steps=True``, twice more: once t
 steps of the reference (their threshold depends on the largest reference value), once to judge
 each step with the streaming form of ``rise_time``, ``overshoot``, ``settling_time``, the peak
 and ``steady_state_error`` (each keeps O(1) values per step: the samples around a level
-crossing or the band exit, running extremes, a :class:`~smaexp.analysis.metrics.ChunkedSum`).
+crossing or the band exit, running extremes, a :class:`~smaexp.analysis.sums.ChunkedSum`).
 Same floats: every value is computed by the same float operations on the same samples as in
 :mod:`smaexp.analysis.metrics` (means there and here are chunk-invariant sums);
 ``tests/test_memory.py`` checks equality with ``summary`` on data cut into random chunks.

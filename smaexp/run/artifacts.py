@@ -33,7 +33,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from smaexp.analysis.metrics import ChunkedSum
+from smaexp.analysis.sums import ChunkedSum
 from smaexp.models.files import save_model
 from smaexp.run import dataset
 from smaexp.run.files import atomic_write
