@@ -209,16 +209,16 @@ def _close(run_dir: Path, meta: dict, built: Built, sinks: list, result: LoopRes
     else:
         n_samples = parquet.close(result.status)
     artifacts = {}
-    if weights is not None and result.status != "failed":
-        try:  # after the dataset: the models' fit errors are read from it
+    try:  # after the dataset: the models' fit errors are read from it
+        if weights is not None and result.status != "failed":
             artifacts = write_artifacts(built.controller, run_dir=run_dir, run_id=meta["run_id"],
                                         weights=weights)
-        except SmaexpError:
-            raise
-        except Exception as exc:  # noqa: BLE001
-            problems.append(f"saving the controller's model failed: {exc}")
-    elif weights is not None and not skip_compact:  # a failed run keeps the weights it recorded
-        artifacts = {"weights": weights.close()}
+        elif weights is not None and not skip_compact:  # a failed run keeps the weights it recorded
+            artifacts = {"weights": weights.close()}
+    except SmaexpError:
+        raise
+    except Exception as exc:  # noqa: BLE001
+        problems.append(f"saving the controller's model failed: {exc}")
     meta.update({
         "status": result.status,
         "reason": result.reason,
