@@ -14,6 +14,7 @@ from . import data as _data
 from . import report as _report
 from . import rig as _rig
 from . import runs as _runs
+from . import sweep as _sweep
 from . import view as _view
 
 app = typer.Typer(name="smaexp", no_args_is_help=True, add_completion=False,
@@ -40,6 +41,7 @@ _data.register(app)
 _view.register(app)
 _report.register(app)
 _rig.register(app)
+_sweep.register(app)
 
 
 def _print_error(err: SmaexpError) -> None:
