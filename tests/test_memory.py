@@ -180,9 +180,9 @@ def _peak_traced(n: int) -> int:
 
 def test_the_loop_keeps_nothing_that_grows_with_the_run():
     """Ten times the steps, the same peak: no per-step list or whole-run array (the former
-    runner's reference list alone was 32 bytes a step, 5.8 MB here)."""
-    short, long = _peak_traced(20_000), _peak_traced(200_000)
-    assert long - short < 1_000_000, (short, long)
+    runner's reference list alone was 32 bytes a step, 2.9 MB here)."""
+    short, long = _peak_traced(10_000), _peak_traced(100_000)
+    assert long - short < 500_000, (short, long)
 
 
 # -- the same datasets as the former runner ------------------------------------------------------

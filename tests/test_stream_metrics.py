@@ -60,8 +60,8 @@ def test_chunked_summary_equals_summary(cuts, skip, window, steps):
 
 
 def test_steps_that_cross_many_chunks_and_chunks_holding_many_steps():
-    t, r, y = _staircase_run(n=6000, seed=3)
-    for cuts in (range(1, 6000), [2999], range(0, 6000, 7)):   # one sample a chunk; two; many
+    t, r, y = _staircase_run(n=3000, dt=0.02, seed=3)
+    for cuts in (range(1, 3000), [1499], range(0, 3000, 7)):   # one sample a chunk; two; many
         _same(summary_chunks(_chunked(t, r, y, cuts), steps=True, band=0.05, tail=0.3),
               M.summary(t, r, y, steps=True, band=0.05, tail=0.3))
 
