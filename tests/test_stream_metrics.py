@@ -97,6 +97,8 @@ def test_run_metrics_from_a_dataset_of_many_row_groups(tmp_path):
     assert got.pop("tracks") == "displacement" and got.pop("unit") == "mm"
     _same(got, want)
     assert got["n_steps"] == 4 and got["n_ignored"] == 150
+    from_table = tracking_metrics(store.read_signals_table(tmp_path), "displacement", "mm", steps=True)
+    _same({k: v for k, v in from_table.items() if k not in ("tracks", "unit")}, want)  # (an import's)
     _same({k: v for k, v in tracking_metrics(tmp_path, "displacement", "mm", skip=20.0).items()
            if k not in ("tracks", "unit")}, M.summary(t, r, y, skip=20.0))
 

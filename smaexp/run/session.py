@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any, Callable
 
 import numpy as np
+import pyarrow as pa
 
 from .. import __version__
 from ..analysis.stream_metrics import summary_chunks
@@ -36,17 +37,31 @@ class RunOutcome:
     result: LoopResult
 
 
-def tracking_metrics(run_dir: Path, tracks: str, reference_unit: str, steps: bool = False,
+def tracking_metrics(source, tracks: str, reference_unit: str, steps: bool = False,
                      **windows: Any) -> dict[str, Any]:
-    """Metrics of a finished run, computed from its stored dataset (so they match the file),
-    read a row group at a time: :func:`smaexp.analysis.metrics.summary`'s numbers (``windows``
-    are its ``window``/``skip``/``band``/``tail``) in memory that does not grow with the run."""
-    if store.signals_rows(run_dir) < 2 or tracks not in store.signals_schema(run_dir).names:
-        return {}
+    """Metrics of a finished run, computed from its stored dataset (so they match the file):
+    ``source`` is the run folder (read a row group at a time) or the dataset as an Arrow table
+    (read a record batch at a time). :func:`smaexp.analysis.metrics.summary`'s numbers
+    (``windows`` are its ``window``/``skip``/``band``/``tail``) in memory that does not grow
+    with the run."""
     cols = ["t", "reference", tracks]
+    if isinstance(source, pa.Table):
+        if source.num_rows < 2 or tracks not in source.column_names:
+            return {}
+        table = source.select(cols)
+
+        def batches():
+            return ({n: b.column(i).to_numpy(zero_copy_only=False) for i, n in enumerate(cols)}
+                    for b in table.to_batches(max_chunksize=store.ROW_GROUP_ROWS))
+    else:
+        if store.signals_rows(source) < 2 or tracks not in store.signals_schema(source).names:
+            return {}
+
+        def batches():
+            return store.iter_signals(source, cols)
 
     def chunks():
-        return ((c["t"], c["reference"], c[tracks]) for c in store.iter_signals(run_dir, cols))
+        return ((c["t"], c["reference"], c[tracks]) for c in batches())
 
     out: dict[str, Any] = {"tracks": tracks, "unit": reference_unit}
     out.update(summary_chunks(chunks, steps=steps, **windows))
