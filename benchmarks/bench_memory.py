@@ -1,6 +1,7 @@
 """Peak memory of `smaexp run` against run length (issue 12.1: memory flat in run length).
 
     python benchmarks/bench_memory.py [--spec SPEC] [--durations 600,6000] [--day] [--keep DIR]
+    python benchmarks/bench_memory.py --replay RUN --replay-data DATA [--durations 600,6000]
 
 Runs ``smaexp run SPEC --set duration=D`` in a child process for each duration and prints its
 peak resident set size (``ru_maxrss`` of that child, from ``os.wait4``) and wall time, then the
@@ -8,6 +9,10 @@ ratio of the longest run's peak to the shortest's (target <= 1.3 for 6000 s agai
 Then it starts a 100000 s run and a 60 s run and prints how long each took to start (the first
 part file on disk: imports, the build and its checks, the first second of the loop), and
 stops them with SIGINT: a long run must start as promptly as a short one.
+
+``--replay RUN --replay-data DATA`` measures replays instead: ``--durations`` seconds of the
+stored run ``RUN`` (a 1 kHz dataset, e.g. a long sine_pi run) replayed with ``resample: exact``
+and an open-loop drive; the replay reads the run a row group at a time.
 
 ``--day`` adds a 24 h run at 1 kHz (``duration=86400``, 86.4 M steps: at ~4.5 us a step, 7-10
 minutes of CPU, about 7 GB of dataset, twice that on disk while the parts are merged); run it
@@ -29,6 +34,17 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 SPEC = ROOT / "experiments" / "thesis" / "sine_pi.yaml"
 START_DURATION = 100000
+
+
+REPLAY_SPEC = """\
+name: replay-bench
+duration: 10
+dt: 0.001
+reference: {{kind: constant, value: 0.0}}
+plant: {{kind: replay, run: {run}, data: {data}, resample: exact}}
+controller: {{kind: open_loop_voltage}}
+safety: {{stuck_s: null}}
+"""
 
 
 def _cmd(spec: Path, duration: float, data: Path) -> list[str]:
@@ -77,6 +93,8 @@ def main() -> None:
     ap.add_argument("--day", action="store_true", help="also a 24 h run (duration=86400)")
     ap.add_argument("--no-start", action="store_true", help="skip the 100000 s start-up check")
     ap.add_argument("--keep", type=Path, default=None, help="data folder to keep (default: temporary)")
+    ap.add_argument("--replay", default=None, help="replay this stored run instead (id or folder)")
+    ap.add_argument("--replay-data", type=Path, default=Path("data"), help="data root of --replay")
     args = ap.parse_args()
     durations = [float(d) for d in args.durations.split(",") if d]
     if args.day:
@@ -88,6 +106,11 @@ def main() -> None:
     else:
         data = args.keep
     try:
+        if args.replay is not None:
+            data.mkdir(parents=True, exist_ok=True)
+            args.spec = data / "replay-bench.yaml"
+            args.spec.write_text(REPLAY_SPEC.format(run=args.replay, data=args.replay_data.resolve()))
+            args.no_start = True
         load = os.getloadavg()
         print(f"spec      {args.spec.name}; load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f} "
               f"on {os.cpu_count()} cores")
