@@ -15,14 +15,15 @@ from pathlib import Path
 from typing import Any, Callable
 
 import numpy as np
+import pyarrow as pa
 
 from .. import __version__
-from ..analysis import metrics as metrics_mod
+from ..analysis.stream_metrics import summary_chunks
 from ..build import Built, build
 from ..errors import DataFileError, SmaexpError
 from ..spec import LoadedSpec
 from . import provenance, store
-from .artifacts import write_artifacts
+from .artifacts import WeightsWriter, has_artifacts, write_artifacts
 from .files import atomic_write_text
 from .realtime import OffloadedSink, pacer_for
 from .runner import LoopResult, StopFlag, interrupts, run_loop
@@ -36,16 +37,34 @@ class RunOutcome:
     result: LoopResult
 
 
-def tracking_metrics(table, tracks: str, reference_unit: str, steps: bool = False) -> dict[str, Any]:
-    """Metrics of a finished run, computed from its stored dataset (so they match the file)."""
-    cols = table.column_names
-    if tracks not in cols or table.num_rows < 2:
-        return {}
-    t = table.column("t").to_numpy()
-    r = table.column("reference").to_numpy()
-    y = table.column(tracks).to_numpy()
+def tracking_metrics(source, tracks: str, reference_unit: str, steps: bool = False,
+                     **windows: Any) -> dict[str, Any]:
+    """Metrics of a finished run, computed from its stored dataset (so they match the file):
+    ``source`` is the run folder (read a row group at a time) or the dataset as an Arrow table
+    (read a record batch at a time). :func:`smaexp.analysis.metrics.summary`'s numbers
+    (``windows`` are its ``window``/``skip``/``band``/``tail``) in memory that does not grow
+    with the run."""
+    cols = ["t", "reference", tracks]
+    if isinstance(source, pa.Table):
+        if source.num_rows < 2 or tracks not in source.column_names:
+            return {}
+        table = source.select(cols)
+
+        def batches():
+            return ({n: b.column(i).to_numpy(zero_copy_only=False) for i, n in enumerate(cols)}
+                    for b in table.to_batches(max_chunksize=store.ROW_GROUP_ROWS))
+    else:
+        if store.signals_rows(source) < 2 or tracks not in store.signals_schema(source).names:
+            return {}
+
+        def batches():
+            return store.iter_signals(source, cols)
+
+    def chunks():
+        return ((c["t"], c["reference"], c[tracks]) for c in batches())
+
     out: dict[str, Any] = {"tracks": tracks, "unit": reference_unit}
-    out.update(metrics_mod.summary(t, r, y, steps=steps))
+    out.update(summary_chunks(chunks, steps=steps, **windows))
     return {k: (None if isinstance(v, float) and not np.isfinite(v) else v) for k, v in out.items()}
 
 
@@ -125,10 +144,20 @@ def _execute(loaded, data_root, rerun, on_block, built, flag: StopFlag) -> RunOu
     meta.update(_plant_metadata(built.plant))  # a rig: its identity (and a PWM rig's supply_v)
     store.write_meta(run_dir, meta)
 
-    def heartbeat(sink: store.ParquetSink) -> None:
+    weights = WeightsWriter(built.controller, run_dir, run_id) if has_artifacts(built.controller) else None
+
+    def heartbeat(sink: store.ParquetSink) -> None:  # (in a worker thread when offloaded)
         meta["heartbeat_unix"] = time.time()
         meta["n_samples"] = sink.rows_written
         store.write_meta(run_dir, meta)
+        if weights is not None:  # the weight records collected since the last flush
+            weights.flush()
+
+    def block_done(k: int, n: int) -> None:  # in the loop's thread, after every block
+        if weights is not None:
+            weights.collect()
+        if on_block is not None:
+            on_block(k, n)
 
     parquet = store.ParquetSink(run_dir, flush_interval_s=spec.outputs.flush_interval_s, on_flush=heartbeat)
     parquet.open(run_id, built.channels, meta)
@@ -146,17 +175,17 @@ def _execute(loaded, data_root, rerun, on_block, built, flag: StopFlag) -> RunOu
     pacer = pacer_for(built.plant, spec.dt)  # real-time plants: absolute deadlines, lateness
     offload = OffloadedSink(parquet) if pacer is not None else None  # and no fsync in the loop
     try:
-        result = run_loop(reference=built.reference_values, dt=spec.dt, plant=built.plant,
-                          controller=built.controller, safety=built.safety,
+        result = run_loop(reference=built.reference, n_steps=spec.n_steps, dt=spec.dt,
+                          plant=built.plant, controller=built.controller, safety=built.safety,
                           sinks=sinks if offload is None else [offload, *sinks[1:]],
-                          seed=spec.seed, stop=flag, on_block=on_block,
+                          seed=spec.seed, stop=flag, on_block=block_done,
                           pace=spec.outputs.pace if pacer is None else None, pacer=pacer)
         if offload is not None:
             result = offload.finish(result)
         meta.update(_plant_metadata(built.plant))
         if pacer is not None:
             meta["realtime"] = pacer.summary()
-        _close(run_dir, meta, built, sinks, result, skip_compact=flag.count >= 2)
+        _close(run_dir, meta, built, sinks, result, weights, skip_compact=flag.count >= 2)
     except KeyboardInterrupt:
         # a second signal during cleanup: keep what is on disk (parts stay readable), say so
         parquet_rows = parquet.rows_written
@@ -179,7 +208,8 @@ def _execute(loaded, data_root, rerun, on_block, built, flag: StopFlag) -> RunOu
     return RunOutcome(run_id=run_id, run_dir=run_dir, meta=meta, result=result)
 
 
-def _close(run_dir: Path, meta: dict, built: Built, sinks: list, result: LoopResult, skip_compact: bool) -> None:
+def _close(run_dir: Path, meta: dict, built: Built, sinks: list, result: LoopResult,
+           weights: WeightsWriter | None, skip_compact: bool) -> None:
     problems: list[str] = []
     for s in sinks[1:]:  # display sinks fail softly
         try:
@@ -188,29 +218,29 @@ def _close(run_dir: Path, meta: dict, built: Built, sinks: list, result: LoopRes
             problems.append(f"{type(s).__name__}: {exc}")
         problems.extend(getattr(s, "problems", []))
     parquet = sinks[0]
-    has_artifacts = hasattr(built.controller, "weights_history") and hasattr(built.controller, "models")
-    artifacts = {}
-    if has_artifacts and result.status != "failed":
-        try:
-            artifacts = write_artifacts(built.controller, run_dir=run_dir, run_id=meta["run_id"])
-        except SmaexpError:
-            raise
-        except Exception as exc:  # noqa: BLE001
-            problems.append(f"saving the controller's model failed: {exc}")
     if result.trip:
         parquet.extra_metadata["smaexp.trip"] = json.dumps(result.trip)
-    table = None
-    if skip_compact:
+    if skip_compact:  # parts left as they are (a second signal): `smaexp runs --repair` merges them
         parquet.flush()
+        n_samples = store.signals_rows(run_dir)
     else:
-        table = parquet.close(result.status)
-    if table is None:  # parts left as they are (a second signal), or nothing was recorded
-        table = store.read_signals_table(run_dir)
+        n_samples = parquet.close(result.status)
+    artifacts = {}
+    try:  # after the dataset: the models' fit errors are read from it
+        if weights is not None and result.status != "failed":
+            artifacts = write_artifacts(built.controller, run_dir=run_dir, run_id=meta["run_id"],
+                                        weights=weights)
+        elif weights is not None and not skip_compact:  # a failed run keeps the weights it recorded
+            artifacts = {"weights": weights.close()}
+    except SmaexpError:
+        raise
+    except Exception as exc:  # noqa: BLE001
+        problems.append(f"saving the controller's model failed: {exc}")
     meta.update({
         "status": result.status,
         "reason": result.reason,
         "end_time": store.now_iso(),
-        "n_samples": table.num_rows,
+        "n_samples": n_samples,
         "trip": result.trip,
         "interrupt": result.interrupt,
         "loop": {"wall_s": round(result.wall_s, 6), "steps": result.n_steps,
@@ -221,7 +251,7 @@ def _close(run_dir: Path, meta: dict, built: Built, sinks: list, result: LoopRes
         "artifacts": artifacts or None,
         "heartbeat_unix": time.time(),
     })
-    meta["metrics"] = tracking_metrics(table, built.tracks, built.reference_unit,
+    meta["metrics"] = tracking_metrics(run_dir, built.tracks, built.reference_unit,
                                        steps=meta.get("reference") in ("step", "staircase"))
     store.write_meta(run_dir, meta)
 
