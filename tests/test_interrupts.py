@@ -79,14 +79,26 @@ def test_sigkill_leaves_readable_parts_and_incomplete_listing(tmp_path, data_roo
     assert parts
     last_write = max(p.stat().st_mtime for p in parts)
     assert killed_after - last_write <= FLUSH_S + 0.5
-    # repair: the parts merge into signals.parquet with the same rows; the run stays incomplete
+    # repair: the parts merge into signals.parquet with the same rows; the run is closed as
+    # aborted, with a note saying why and its metrics over the recovered rows
     from smaexp.cli import main
     assert main(["runs", "--data", str(data_root), "--repair"]) == 0
     assert (run_dir / "signals.parquet").exists() and not (run_dir / "signals.parts").exists()
     assert store.load_signals(run_dir).equals(df)
     meta = json.loads((run_dir / "meta.json").read_text())
-    assert meta["status"] == "incomplete" and meta["n_samples"] == len(df)
-    assert store.list_runs(data_root)[0]["status"] == "incomplete"
+    assert meta["status"] == "aborted" and meta["n_samples"] == len(df)
+    assert "repaired" in meta["reason"] and f"{len(df)} samples recovered" in meta["reason"]
+    assert store.list_runs(data_root)[0]["status"] == "aborted"
+    import pyarrow.parquet as pq
+    assert pq.read_schema(run_dir / "signals.parquet").metadata[b"smaexp.status"] == b"aborted"
+    # the metrics are those of the recovered rows (oracle: numpy on the merged columns)
+    t, r, y = (df[c].to_numpy() for c in ("t", "reference", "displacement"))
+    w = meta["metrics"]["window"]
+    m = t >= t[0] + w["skip_s"]
+    if m.any():
+        assert meta["metrics"]["rms_error"] == pytest.approx(np.sqrt(np.mean((r[m] - y[m]) ** 2)), rel=1e-12)
+    e = r - y
+    assert meta["metrics"]["whole_run"]["rms_error"] == pytest.approx(np.sqrt(np.mean(e * e)), rel=1e-12)
 
 
 def test_second_ctrl_c_skips_cleanup_but_dataset_stays_readable(tmp_path, data_root):

@@ -47,12 +47,25 @@ def test_run_writes_dataset_with_units_and_completed_meta(small_spec, data_root)
 
 
 def test_metrics_in_meta_match_the_dataset(small_spec, data_root):
-    out = run(small_spec, data_root)
+    """meta.json's metrics: over the sinusoid window (the first 10 s skipped, stated in
+    `window`), and over the whole run (`whole_run`); both recomputed with numpy."""
+    out = run(small_spec, data_root, ["duration=14"])
     df = store.load_signals(out.run_dir)
     t, r, y = df["t"].to_numpy(), df["reference"].to_numpy(), df["displacement"].to_numpy()
-    assert out.meta["metrics"]["rms_error"] == pytest.approx(np.sqrt(np.mean((r - y) ** 2)), rel=1e-12)
-    assert out.meta["metrics"]["max_error"] == pytest.approx(np.max(np.abs(r - y)), rel=1e-12)
-    assert out.meta["metrics"]["rms_error"] == metrics.rms_error(t, r, y)
+    met = out.meta["metrics"]
+    assert met["window"] == {"test": "sinusoid", "skip_s": 10.0, "from_s": pytest.approx(10.0), "to_s": t[-1]}
+    m = t >= t[0] + 10.0
+    assert met["rms_error"] == pytest.approx(np.sqrt(np.mean((r[m] - y[m]) ** 2)), rel=1e-12)
+    assert met["max_error"] == pytest.approx(np.max(np.abs(r[m] - y[m])), rel=1e-12)
+    assert met["n_samples"] == int(m.sum())
+    assert met["whole_run"]["rms_error"] == pytest.approx(np.sqrt(np.mean((r - y) ** 2)), rel=1e-12)
+    assert met["whole_run"]["max_error"] == pytest.approx(np.max(np.abs(r - y)), rel=1e-12)
+    assert met["rms_error"] == metrics.rms_error(t, r, y, skip=10.0)
+    assert met["quantity"].startswith("tracking error") and met["headline"] == "rms_error"
+    # a run shorter than its window says so instead of inventing a number
+    short = run(small_spec, data_root).meta["metrics"]
+    assert short["rms_error"] is None and short["window"]["from_s"] is None
+    assert short["whole_run"]["rms_error"] > 0
 
 
 def test_same_seed_identical_other_seed_differs(small_spec, data_root):

@@ -35,6 +35,7 @@ import numpy as np
 
 from ..errors import DataFileError, ModelFileError, SpecError, UsageError
 from ..run.artifacts import WEIGHTS_FILE
+from .windows import MetricsWindow, test_kind  # noqa: F401 (re-exported)
 
 
 def fmt(v: Any, digits: int = 4) -> str:
@@ -53,31 +54,6 @@ def fmt(v: Any, digits: int = 4) -> str:
 
 
 # ------------------------------------------------------------------------------------ suite
-
-@dataclass(frozen=True)
-class MetricsWindow:
-    """Which samples the metrics use (stated in the report).
-
-    ``skip_s`` (s, >= 0): sinusoid runs drop samples before ``t[0] + skip_s`` (the first
-    period, while a controller or an adaptive law settles); ``step_skip_s`` the same for step
-    runs; ``band`` settling band (fraction of the step size, (0, 1)); ``tail`` fraction of each
-    step's interval averaged for the steady-state error ((0, 1]).
-    """
-
-    skip_s: float = 10.0
-    step_skip_s: float = 0.0
-    band: float = 0.02
-    tail: float = 0.2
-
-    def skip_for(self, test: str) -> float:
-        return self.step_skip_s if test == "step" else self.skip_s
-
-    def describe(self) -> str:
-        return (f"sinusoid and identification runs: samples from t = {fmt(self.skip_s)} s on (the first "
-                f"{fmt(self.skip_s)} s skipped); step runs: from t = {fmt(self.step_skip_s)} s on; "
-                f"settling band {fmt(100 * self.band)} % of the step; steady-state error = mean "
-                f"of reference minus response over the last {fmt(100 * self.tail)} % of each step")
-
 
 @dataclass(frozen=True)
 class SuiteEntry:
@@ -127,6 +103,7 @@ def load_suite(path: str | os.PathLike) -> Suite:
     Spec paths are resolved relative to the suite file and must exist. Raises
     :class:`~smaexp.errors.SpecError` naming the file, line and key on any problem.
     """
+    from ..spec.overrides import rebase_item
     from ..spec.yamlfile import parse_yaml, read_spec_text
 
     path = Path(path)
@@ -167,6 +144,9 @@ def load_suite(path: str | os.PathLike) -> Suite:
         if not isinstance(sets, list) or not all(isinstance(s, str) and "=" in s for s in sets):
             raise SpecError("expected a list of key.path=value overrides", file=file, line=line,
                             key=f"{key}.set")
+        # paths in a suite's overrides are written relative to the suite file; --set values
+        # are relative to the current folder, which is what load_spec expects of them
+        sets = [rebase_item(x, path.parent, Path.cwd()) for x in sets]
         spec = Path(str(item["spec"])).expanduser()
         if not spec.is_absolute():
             spec = path.parent / spec
@@ -360,20 +340,3 @@ def controller_label(meta: Mapping[str, Any]) -> str:
     if "kp" in k:
         return "KP model"
     return kind or "?"
-
-
-def test_kind(meta: Mapping[str, Any]) -> str:
-    """``identification`` (an ``identify_*`` controller, or any run not tracking the
-    displacement), ``sinusoid`` (sine reference: Table 4), ``step`` (step or staircase:
-    Fig. 32), or ``other``."""
-    if str(meta.get("controller") or "").startswith("identify") or \
-            (meta.get("tracks") or "displacement") != "displacement":
-        return "identification"
-    ref = str(meta.get("reference") or "")
-    if ref == "sine":
-        return "sinusoid"
-    if ref in ("step", "staircase"):
-        return "step"
-    return "other"
-
-

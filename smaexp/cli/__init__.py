@@ -10,15 +10,16 @@ from __future__ import annotations
 import typer
 
 from ..errors import SmaexpError
+from . import catalog as _catalog
 from . import data as _data
 from . import report as _report
 from . import runs as _runs
 from . import view as _view
+from .common import Group, use_tidy_help
 
-app = typer.Typer(name="smaexp", no_args_is_help=True, add_completion=False,
+app = typer.Typer(name="smaexp", no_args_is_help=True, add_completion=False, cls=Group,
                   help="Run, record, model and compare control experiments on SMA wire actuators.",
                   pretty_exceptions_enable=False)
-
 
 
 def _version(value: bool) -> None:
@@ -35,6 +36,7 @@ def _root(version: bool = typer.Option(False, "--version", callback=_version, is
 
 
 _runs.register(app)
+_catalog.register(app)
 _data.register(app)
 _view.register(app)
 _report.register(app)
@@ -52,8 +54,12 @@ def main(argv: list[str] | None = None) -> int:
     The command line is parsed in click's standalone mode, so usage errors print click's
     usage message and exit 2; what a command raises comes here.
     """
+    from ..run.refs import reporting_picks
+
+    use_tidy_help(app)
     try:
-        app(args=argv, prog_name="smaexp", standalone_mode=True)
+        with reporting_picks(lambda line: typer.echo(line, err=True)):
+            app(args=argv, prog_name="smaexp", standalone_mode=True)
     except SystemExit as e:
         code = e.code
         return code if isinstance(code, int) else (0 if code is None else 1)

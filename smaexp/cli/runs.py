@@ -1,8 +1,7 @@
-"""``smaexp run``, ``validate``, ``runs``, ``show``: running specs and looking at stored runs."""
+"""``smaexp run`` and ``validate``: running specs (``runs`` and ``show`` are in :mod:`.catalog`)."""
 
 from __future__ import annotations
 
-import json
 import sys
 import time
 from pathlib import Path
@@ -11,9 +10,7 @@ from typing import Annotated, Optional
 import typer
 
 from ..errors import SmaexpError, SpecError
-
-DataOpt = Annotated[Path, typer.Option("--data", help="data root (runs go to DATA/runs/<run_id>)")]
-SetOpt = Annotated[Optional[list[str]], typer.Option("--set", help="override a spec field: key.path=value (repeatable)")]
+from .common import DataOpt, SetOpt, fmt, headline, with_unit
 
 
 class Progress:
@@ -55,17 +52,49 @@ def _signal_number(name: str) -> int:
         return int(signal.SIGINT)
 
 
-def _fmt_metric(v) -> str:
-    return f"{v:.4g}" if isinstance(v, float) else str(v)
+def metrics_lines(met: dict) -> list[str]:
+    """The run summary's metrics: the run's quantity with its unit and window, then the whole
+    run's (``metrics`` of meta.json, :func:`smaexp.analysis.windows.run_summary`)."""
+    from ..analysis.windows import window_text
+
+    if not met:
+        return []
+    where = "over " + window_text(met.get("window"))
+    u = str(met.get("unit") or "")
+    track = (f"rms_error {with_unit(met.get('rms_error'), u)}, max_error "
+             f"{with_unit(met.get('max_error'), u)}")
+    rms, mx, what = headline(met)
+    if what == "model":
+        out = [f"metrics  model_rms_error {rms}, model_max_error {mx}  {where}",
+               f"         ({met.get('model_quantity')})",
+               f"         {track}  ({met.get('quantity')}; same window)"]
+    else:
+        out = [f"metrics  {track}  {where}"]
+        if met.get("tracks", "displacement") != "displacement":
+            out.append(f"         ({met.get('quantity')})")
+    for d in ("heating", "cooling"):
+        k = f"{d}_rise_time"
+        if met.get(k) is not None:
+            out.append(f"         {d} steps: rise time {with_unit(met[k], 's')} (mean), overshoot "
+                       f"{with_unit(met.get(d + '_overshoot_pct'), '%')} (max)")
+    whole = met.get("whole_run") or {}
+    if whole and (met.get("window") or {}).get("skip_s"):
+        span = (f" (t = {fmt(whole['from_s'])}-{fmt(whole['to_s'])} s)"
+                if whole.get("from_s") is not None else "")
+        what_whole = "temperature loop, whole run" if what == "model" else "whole run"
+        out.append(f"         {what_whole}{span}: rms_error {with_unit(whole.get('rms_error'), u)}, "
+                   f"max_error {with_unit(whole.get('max_error'), u)}")
+    return out
 
 
 def register(app: typer.Typer) -> None:
     @app.command()
-    def run(spec: Annotated[Path, typer.Argument(help="experiment spec (YAML)")],
+    def run(spec: Annotated[Path, typer.Argument(help="experiment spec (YAML)", metavar="SPEC")],
             set_: SetOpt = None,
             data: DataOpt = Path("data"),
             rerun: Annotated[Optional[list[str]], typer.Option(
-                "--rerun", help="stream to Rerun: save[=PATH] | spawn | connect[=URL] (repeatable)")] = None,
+                "--rerun", metavar="TARGET",
+                help="stream to Rerun: save[=PATH] (default RUN/recording.rrd) | spawn | connect[=URL] (repeatable)")] = None,
             quiet: Annotated[bool, typer.Option("--quiet", "-q", help="no progress bar")] = False) -> None:
         """Run an experiment spec and store its dataset in DATA/runs/<run_id>/."""
         from ..run.session import execute
@@ -90,11 +119,10 @@ def register(app: typer.Typer) -> None:
         loop = m.get("loop") or {}
         if loop.get("real_time_factor"):
             typer.echo(f"loop     {loop['wall_s']:.3f} s wall, {loop['real_time_factor']:.0f}x real time")
-        met = m.get("metrics") or {}
-        if met:
-            unit = met.get("unit", "")
-            main = [k for k in ("rms_error", "max_error") if k in met]
-            typer.echo("metrics  " + ", ".join(f"{k} {_fmt_metric(met[k])} {unit}" for k in main))
+        for line in metrics_lines(m.get("metrics") or {}):
+            typer.echo(line)
+        for t in _saved_recordings(loaded, rerun or [], out.run_dir):
+            typer.echo(f"recording {t}")
         if (m.get("streaming") or {}).get("problems"):
             for p in m["streaming"]["problems"]:
                 typer.echo(f"warning: streaming: {p}", err=True)
@@ -149,66 +177,13 @@ def register(app: typer.Typer) -> None:
         if bad:
             raise SpecError(problems=[p for e in bad for p in (e.problems if isinstance(e, SpecError) and e.problems else [e])])
 
-    @app.command("runs")
-    def runs_(data: DataOpt = Path("data"),
-              as_json: Annotated[bool, typer.Option("--json", help="machine-readable output")] = False,
-              repair: Annotated[bool, typer.Option("--repair", help="merge the parts of incomplete runs "
-                                                   "(killed, crashed) into signals.parquet and close them")] = False) -> None:
-        """List the stored runs."""
-        from ..run import store
-        from ..run.store import list_runs
 
-        if repair:
-            for r in list_runs(data):
-                if r["status"] in ("incomplete", "aborted", "failed") and (Path(r["path"]) / store.PARTS).is_dir():
-                    m = store.repair(Path(r["path"]))
-                    typer.echo(f"repaired {r['run_id']}: {m['n_samples']} samples", err=True)
-        rows = list_runs(data)
-        if as_json:
-            keep = ("run_id", "name", "status", "reason", "start_time", "end_time", "seed", "controller",
-                    "plant", "n_samples", "spec_hash", "metrics", "path")
-            typer.echo(json.dumps([{k: r.get(k) for k in keep} for r in rows], indent=2))
-            return
-        if not rows:
-            typer.echo(f"no runs in {Path(data) / 'runs'}")
-            return
-        head = f"{'run id':<44} {'status':<10} {'controller':<18} {'samples':>8} {'rms':>9} {'max':>9}"
-        typer.echo(head)
-        for r in rows:
-            met = r.get("metrics") or {}
-            rms = met.get("rms_error")
-            mx = met.get("max_error")
-            typer.echo(f"{r['run_id']:<44} {r['status']:<10} {str(r.get('controller') or r.get('kind') or '-'):<18} "
-                       f"{r.get('n_samples', 0) or 0:>8} {'' if rms is None else f'{rms:.4g}':>9} "
-                       f"{'' if mx is None else f'{mx:.4g}':>9}")
+def _saved_recordings(loaded, rerun: list[str], run_dir: Path) -> list[Path]:
+    """The .rrd files the run wrote (``--rerun save`` and the spec's ``outputs.rerun``)."""
+    from ..run.targets import parse_rerun_targets
 
-    @app.command()
-    def show(run: Annotated[str, typer.Argument(help="run id (or unique prefix/suffix) or run folder")],
-             data: DataOpt = Path("data"),
-             as_json: Annotated[bool, typer.Option("--json")] = False) -> None:
-        """Show a run's meta, metrics and files."""
-        from ..run import store
-
-        d = store.find_run(data, run)
-        meta = store.read_meta(d)
-        meta["status"] = store.effective_status(meta)
-        if as_json:
-            typer.echo(json.dumps(meta, indent=2))
-            return
-        for key in ("run_id", "name", "status", "reason", "start_time", "end_time", "seed", "spec_hash",
-                    "plant", "controller", "reference", "n_samples"):
-            if meta.get(key) not in (None, ""):
-                typer.echo(f"{key:<12} {meta[key]}")
-        git = (meta.get("environment") or {}).get("git") or {}
-        if git.get("commit"):
-            typer.echo(f"{'git':<12} {git['commit'][:12]}{' (dirty)' if git.get('dirty') else ''}")
-        if meta.get("trip"):
-            typer.echo(f"{'trip':<12} {meta['trip']['reason']}")
-        met = meta.get("metrics") or {}
-        if met:
-            typer.echo("metrics")
-            for k, v in met.items():
-                typer.echo(f"  {k:<24} {_fmt_metric(v)}")
-        typer.echo("files")
-        for f in sorted(d.iterdir()):
-            typer.echo(f"  {f}")
+    try:
+        targets = parse_rerun_targets(list(loaded.spec.outputs.rerun) + list(rerun), run_dir)
+    except SmaexpError:
+        return []
+    return [t.path for t in targets if t.kind == "save" and t.path is not None and Path(t.path).exists()]

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import hashlib
+import json
 import os
 import platform
 import socket
@@ -12,45 +13,104 @@ from functools import lru_cache
 from importlib import metadata
 from pathlib import Path
 
+from ..spec.includes import is_file_key
+
 PACKAGES = ("smaexp", "numpy", "pandas", "pyarrow", "pydantic", "numba", "scipy", "rerun-sdk", "typer")
 
 
-FILE_KEYS = ("file", "model_file")
+def file_digest(path: Path, *, semantic: bool = False) -> str:
+    """``sha256:<hex>`` of a file's bytes. ``semantic=True``: for a smaexp model file, the
+    digest of what decides its predictions (``model-sha256:`` of its kind, hyperparameters and
+    weights, canonical JSON), so that a file rewritten with new provenance (a new ``created``
+    time, another source run's id) is the same model."""
+    raw = Path(path).read_bytes()
+    if semantic and Path(path).suffix.lower() == ".json":
+        try:
+            doc = json.loads(raw)
+        except ValueError:
+            doc = None
+        if isinstance(doc, dict) and doc.get("format") == "smaexp-model":
+            core = {k: doc.get(k) for k in ("format", "version", "kind", "hyperparameters", "weights")}
+            text = json.dumps(core, sort_keys=True, separators=(",", ":"), allow_nan=True)
+            return "model-sha256:" + hashlib.sha256(text.encode("utf-8")).hexdigest()
+    return "sha256:" + hashlib.sha256(raw).hexdigest()
+
+
+def _replayed_run(loaded, section: dict) -> str | None:
+    """The id of the run a replay plant's ``run:`` names (grammar of :mod:`smaexp.run.refs`)."""
+    from ..errors import SmaexpError
+    from . import store
+
+    root = Path(section["data"]).expanduser() if section.get("data") else Path(
+        getattr(loaded, "data_root", None) or "data")
+    try:
+        return store.find_run(root, str(section["run"])).name
+    except SmaexpError:
+        return None
+
+
+def _walk_inputs(loaded, node, visit) -> None:
+    """Call ``visit(kind, key, value, parent)`` for every file key (``kind`` "file") and every
+    replay plant's ``run:`` (``kind`` "run") of the resolved spec ``node``."""
+    if isinstance(node, dict):
+        if node.get("kind") == "replay" and isinstance(node.get("run"), str):
+            visit("run", "run", node["run"], node)
+        for k, v in node.items():
+            if is_file_key(k) and isinstance(v, str):
+                visit("file", k, v, node)
+            else:
+                _walk_inputs(loaded, v, visit)
+    elif isinstance(node, list):
+        for v in node:
+            _walk_inputs(loaded, v, visit)
 
 
 def referenced_files(loaded) -> dict[str, str]:
-    """``{path as written: sha256}`` of every file a spec names (``file:``, ``model_file:``
-    keys at any depth; relative to the spec's folder). Missing files are left out (the build
-    has already said so)."""
+    """What a run read besides its spec: ``{name: digest}`` of every file the spec names
+    (``file:``, ``*_file:`` keys at any depth, relative to the spec's folder: ``sha256:`` of its
+    bytes), every fragment it includes (the same, named by its path relative to the spec's
+    folder) and every run it replays (``"replay run REF": "run:<run id>"``). Missing files are
+    left out (the build has already said so)."""
     out: dict[str, str] = {}
+    base = loaded.base_dir
+    for frag in loaded.fragments:
+        out[os.path.relpath(frag, os.path.abspath(base))] = file_digest(frag)
 
-    def walk(node):
-        if isinstance(node, dict):
-            for k, v in node.items():
-                if k in FILE_KEYS and isinstance(v, str):
-                    p = loaded.resolve(v)
-                    if p.is_file():
-                        out[v] = "sha256:" + hashlib.sha256(p.read_bytes()).hexdigest()
-                else:
-                    walk(v)
-        elif isinstance(node, list):
-            for v in node:
-                walk(v)
+    def visit(kind, key, value, parent):
+        if kind == "run":
+            rid = _replayed_run(loaded, parent)
+            if rid is not None:
+                out[f"replay run {value}"] = f"run:{rid}"
+            return
+        p = loaded.resolve(value)
+        if p.is_file():
+            out[value] = file_digest(p)
 
-    walk(loaded.spec.model_dump(mode="json"))
+    _walk_inputs(loaded, loaded.spec.model_dump(mode="json"), visit)
     return out
 
 
 def spec_hash(loaded, inputs: dict[str, str] | None = None) -> str:
-    """sha256 of what decides a run: the resolved spec (defaults filled, overrides applied; not
-    where the spec file lies) and the contents of the files it names (model files, tables).
-    Two runs with the same hash and seed ran the same experiment (with the same code version,
-    which ``git`` in the meta records separately). ``inputs``: :func:`referenced_files`, if
-    already computed."""
-    h = hashlib.sha256(loaded.resolved_body().encode("utf-8"))
-    for name, digest in sorted((referenced_files(loaded) if inputs is None else inputs).items()):
-        h.update(f"\n{name}={digest}".encode("utf-8"))
-    return "sha256:" + h.hexdigest()
+    """sha256 of what decides a run: the resolved spec (fragments merged, defaults filled,
+    overrides applied) with every file it names replaced by that file's content (model files:
+    their kind, hyperparameters and weights only, :func:`file_digest`) and every replayed run by
+    its id. Not where the spec or its files lie, not a model file's provenance. Two runs with the
+    same hash and seed ran the same experiment (with the same code version, which ``git`` in the
+    meta records separately). ``inputs`` is not needed (the files are read here); it is accepted
+    so that callers written for the first version keep working."""
+    body = loaded.spec.model_dump(mode="json")
+
+    def visit(kind, key, value, parent):
+        if kind == "run":
+            rid = _replayed_run(loaded, parent)
+            parent["run"] = f"run:{rid}" if rid else value
+            return
+        p = loaded.resolve(value)
+        parent[key] = file_digest(p, semantic=True) if p.is_file() else f"missing:{value}"
+
+    _walk_inputs(loaded, body, visit)
+    text = json.dumps(body, sort_keys=True, separators=(",", ":"), allow_nan=True)
+    return "sha256:" + hashlib.sha256(text.encode("utf-8")).hexdigest()
 
 
 @lru_cache(maxsize=1)

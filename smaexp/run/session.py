@@ -14,10 +14,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
-import numpy as np
 
 from .. import __version__
-from ..analysis import metrics as metrics_mod
 from ..build import Built, build
 from ..errors import DataFileError, SmaexpError
 from ..spec import LoadedSpec
@@ -35,17 +33,16 @@ class RunOutcome:
     result: LoopResult
 
 
-def tracking_metrics(table, tracks: str, reference_unit: str, steps: bool = False) -> dict[str, Any]:
-    """Metrics of a finished run, computed from its stored dataset (so they match the file)."""
-    cols = table.column_names
-    if tracks not in cols or table.num_rows < 2:
-        return {}
-    t = table.column("t").to_numpy()
-    r = table.column("reference").to_numpy()
-    y = table.column(tracks).to_numpy()
-    out: dict[str, Any] = {"tracks": tracks, "unit": reference_unit}
-    out.update(metrics_mod.summary(t, r, y, steps=steps))
-    return {k: (None if isinstance(v, float) and not np.isfinite(v) else v) for k, v in out.items()}
+def tracking_metrics(table, meta: dict, reference_unit: str, adapting: bool | None = None) -> dict[str, Any]:
+    """The ``metrics`` block of a finished run, from its stored dataset (so it matches the file):
+    :func:`smaexp.analysis.windows.run_summary` over the default window of the run's test kind."""
+    from ..analysis.windows import run_summary
+
+    names = [n for n in ("t", "reference", meta.get("tracks"), "model_error") if n and n in table.column_names]
+    cols = {n: table.column(n).to_numpy() for n in names}
+    units = {n: (c or {}).get("unit", "") for n, c in (meta.get("columns") or {}).items()}
+    return run_summary(cols, meta, reference_unit=reference_unit, adapting=adapting,
+                       model_unit=units.get("model_error", "degC"))
 
 
 def execute(loaded: LoadedSpec, data_root: str | os.PathLike, *, rerun: list[str] | None = None,
@@ -206,8 +203,8 @@ def _close(run_dir: Path, meta: dict, built: Built, sinks: list, result: LoopRes
         "artifacts": artifacts or None,
         "heartbeat_unix": time.time(),
     })
-    meta["metrics"] = tracking_metrics(table, built.tracks, built.reference_unit,
-                                       steps=meta.get("reference") in ("step", "staircase"))
+    meta["metrics"] = tracking_metrics(table, meta, built.reference_unit,
+                                       adapting=getattr(built.controller, "adapt", None))
     store.write_meta(run_dir, meta)
 
 

@@ -272,25 +272,36 @@ def effective_status(meta: Mapping[str, Any]) -> str:
 
 
 def repair(run_dir: Path) -> dict[str, Any]:
-    """Close a run that left its rows in parts: merge them into ``signals.parquet``.
+    """Close a run that left its rows in parts: merge them into ``signals.parquet``, score it.
 
-    A run whose process died (``incomplete``) is marked ``incomplete`` for good, with the
-    number of samples recovered; an ``aborted`` or ``failed`` run (a second Ctrl-C, a full disk)
-    keeps its status. Returns the new meta."""
+    A run whose process died (``incomplete``) becomes ``aborted`` with a reason saying so and how
+    many samples were recovered (its metrics cover those); an ``aborted`` or ``failed`` run (a
+    second Ctrl-C, a full disk) keeps its status and reason. Either way the metrics are computed
+    from the merged dataset, as a run's own close would, and ``repaired_time`` is set. Returns
+    the new meta."""
+    from .session import tracking_metrics
+
     run_dir = Path(run_dir)
     meta = read_meta(run_dir)
     status = effective_status(meta)
     if status in ("running", "completed") or not (run_dir / PARTS).is_dir():
         raise SmaexpError(f"run is {status} with no parts to merge: nothing to repair", file=str(run_dir))
-    compact(run_dir, {"smaexp.status": status})
+    new_status = "aborted" if status == "incomplete" else status
+    compact(run_dir, {"smaexp.status": new_status})
     try:
-        n = read_signals_table(run_dir).num_rows
+        table = read_signals_table(run_dir)
     except DataFileError:
-        n = 0
-    meta.update(status=status, n_samples=n, repaired_time=now_iso())
-    if status == "incomplete" and not meta.get("reason"):
-        meta["reason"] = (f"the run's process ended without closing the run (killed or crashed); "
-                          f"{n} samples recovered")
+        table = None
+    n = table.num_rows if table is not None else 0
+    note = (f"the run's process ended without closing the run (killed or crashed); repaired by "
+            f"`smaexp runs --repair`: {n} samples recovered, metrics over those")
+    if status == "incomplete":
+        meta["reason"] = f"{meta['reason']}; {note}" if meta.get("reason") else note
+    meta.update(status=new_status, n_samples=n, repaired_time=now_iso(),
+                end_time=meta.get("end_time") or now_iso())
+    if table is not None and n:
+        unit = ((meta.get("columns") or {}).get("reference") or {}).get("unit", "")
+        meta["metrics"] = tracking_metrics(table, meta, unit)
     write_meta(run_dir, meta)
     return meta
 
@@ -314,22 +325,9 @@ def list_runs(data_root: str | os.PathLike) -> list[dict[str, Any]]:
 
 
 def find_run(data_root: str | os.PathLike, ref: str) -> Path:
-    """A run folder by id, unique id prefix or suffix, path, or name (the latest of that name)."""
-    p = Path(ref)
-    if p.is_dir() and (p / META).exists():
-        return p
-    root = runs_dir(data_root)
-    if (root / ref).is_dir():
-        return root / ref
-    matches = [d for d in (root.iterdir() if root.is_dir() else []) if d.is_dir()
-               and (d.name.startswith(ref) or d.name.endswith(ref))]
-    if len(matches) == 1:
-        return matches[0]
-    if not matches:  # a run name: the latest run of that name
-        named = sorted(d for d in (root.iterdir() if root.is_dir() else [])
-                       if d.is_dir() and f"-{_slug(ref)}-" in d.name)
-        if named:
-            return named[-1]
-        raise RunNotFound(f"no run '{ref}' (see `smaexp runs`)", file=str(root))
-    raise RunNotFound(f"'{ref}' matches {len(matches)} runs: " + ", ".join(m.name for m in matches[:5]),
-                      file=str(root))
+    """A run folder by id, unique id prefix or suffix, folder, or name (``NAME``: its newest
+    completed run; ``NAME@STATUS``, ``NAME~N``): the grammar of :mod:`smaexp.run.refs`, which
+    also tells listeners which run a name picked."""
+    from .refs import resolve
+
+    return resolve(data_root, ref).path

@@ -156,7 +156,11 @@ def _narrow(err: dict, root: type[BaseModel], data: Any, path: tuple) -> tuple:
 
 
 def spec_errors(exc: pydantic.ValidationError, root: type[BaseModel], data: Any,
-                lines: dict, filename: str, overridden: set[tuple] = frozenset()) -> SpecError:
+                lines: dict, filename: str, overridden: set[tuple] = frozenset(),
+                files: dict | None = None) -> SpecError:
+    """One :class:`SpecError` per problem. ``files[path]``: the fragment a key came from (see
+    :mod:`smaexp.spec.includes`); such a key's problem names that file and its line there."""
+    files = files or {}
     problems = []
     seen = set()
     for err in exc.errors(include_url=False):
@@ -164,6 +168,7 @@ def spec_errors(exc: pydantic.ValidationError, root: type[BaseModel], data: Any,
         path = _narrow(err, root, data, path)
         # the line of the deepest part of the path present in the file
         line = None
+        where = filename
         if path and any(o[:len(path)] == path or path[:len(o)] == o for o in overridden):
             line = OVERRIDE_LINE
         for n in range(len(path), -1, -1):
@@ -171,6 +176,7 @@ def spec_errors(exc: pydantic.ValidationError, root: type[BaseModel], data: Any,
                 break
             if path[:n] in lines:
                 line = lines[path[:n]]
+                where = files.get(path[:n], filename)
                 break
         text = describe(err, root, data, path)
         key = format_path(path)
@@ -180,5 +186,5 @@ def spec_errors(exc: pydantic.ValidationError, root: type[BaseModel], data: Any,
         if line == OVERRIDE_LINE:
             problems.append(SpecError(text, file=f"{filename} (--set)", key=key))
         else:
-            problems.append(SpecError(text, file=filename, line=line, key=key))
+            problems.append(SpecError(text, file=where, line=line, key=key))
     return SpecError(problems=problems)

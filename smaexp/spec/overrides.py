@@ -1,4 +1,10 @@
-"""``--set key.path=value`` overrides applied to the raw spec data before validation."""
+"""``--set key.path=value`` overrides applied to the raw spec data before validation.
+
+A path given with ``--set`` (the value of a file key such as ``controller.model_file`` or
+``plant.include``, or such keys inside a mapping value) is relative to the current folder, where
+the user stands; ``apply_overrides(..., rebase=(cwd, spec_dir))`` rewrites it relative to the
+spec's folder, where the spec's own paths are relative to (see :mod:`smaexp.spec.includes`).
+"""
 
 from __future__ import annotations
 
@@ -43,11 +49,21 @@ def parse_override(item: str) -> tuple[tuple, Any]:
     return parse_key_path(key), parsed
 
 
-def apply_overrides(data: dict, items: list[str]) -> set[tuple]:
-    """Apply ``items`` in order to ``data`` (in place); return the set of paths touched."""
+def apply_overrides(data: dict, items: list[str], rebase: tuple | None = None) -> set[tuple]:
+    """Apply ``items`` in order to ``data`` (in place); return the set of paths touched.
+
+    ``rebase=(from_dir, to_dir)``: relative paths of file keys in the values are rewritten from
+    ``from_dir`` (the current folder) to ``to_dir`` (the spec's folder)."""
+    from .includes import is_file_key, rebase_value
+
     touched: set[tuple] = set()
     for item in items:
         path, value = parse_override(item)
+        if rebase is not None:
+            if is_file_key(path[-1]) and isinstance(value, str):
+                value = rebase_value({path[-1]: value}, *rebase)[path[-1]]
+            else:
+                value = rebase_value(value, *rebase)
         cur: Any = data
         for i, part in enumerate(path[:-1]):
             nxt = path[i + 1]
@@ -75,3 +91,18 @@ def apply_overrides(data: dict, items: list[str]) -> set[tuple]:
             cur[last] = value
         touched.add(path)
     return touched
+
+
+def rebase_item(item: str, from_dir, to_dir) -> str:
+    """An override ``key=value`` whose file paths were written relative to ``from_dir`` (e.g. in
+    a suite file's ``set:``), rewritten relative to ``to_dir`` (unchanged if it names no path)."""
+    from .includes import is_file_key, rebase_value
+
+    path, value = parse_override(item)
+    new = rebase_value({path[-1]: value} if is_file_key(path[-1]) else value, from_dir, to_dir)
+    if is_file_key(path[-1]):
+        new = new[path[-1]]
+    if new == value:
+        return item
+    text = new if isinstance(new, str) else yaml.safe_dump(new, default_flow_style=True).strip()
+    return f"{item.split('=', 1)[0]}={text}"

@@ -1,0 +1,180 @@
+"""Which samples a run's metrics use, what the metrics measure, and the run's metrics block.
+
+One default window per test kind, used by the run summary (``smaexp run``, ``meta.json``,
+``show``, ``runs``) and by ``smaexp report`` unless a suite file sets its own, so the same run
+gets the same number everywhere and every number says its window:
+
+==================  ===================================================================
+test kind           default window
+==================  ===================================================================
+``sinusoid``        from ``t0 + skip_s`` (10 s: the first half period, while a controller
+                    or an adaptive law settles; the thesis's suite scores after 10 s)
+``step``            from ``t0 + step_skip_s`` (0 s: every step of the staircase counts)
+``identification``  from ``t0 + skip_s`` (10 s)
+any other           from ``t0 + skip_s`` (10 s)
+==================  ===================================================================
+
+Test kinds (:func:`test_kind`): ``identification`` (an ``identify_*`` controller, or a run not
+tracking the displacement), ``sinusoid`` (a sine reference: the thesis's Table 4), ``step``
+(step or staircase: Fig. 32), else the reference's kind (``triangle``, ``chirp``, ...), or
+``recorded`` for an imported run's reference.
+
+The quantity of a tracking run is its tracking error (reference minus the tracked channel);
+the quantity of an identification run is its model's error (``model_error`` column: the a-priori
+error while the model adapts, the fixed model's prediction error when it does not), so that is
+its headline (:func:`run_summary`'s ``headline``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Mapping
+
+import numpy as np
+
+from . import metrics as M
+
+__all__ = ["MetricsWindow", "DEFAULT_WINDOW", "test_kind", "tracking_quantity", "model_quantity",
+           "run_summary", "window_text"]
+
+
+def _fmt(v: float) -> str:
+    return f"{v:.4g}"
+
+
+@dataclass(frozen=True)
+class MetricsWindow:
+    """Which samples the metrics use (stated with every number).
+
+    ``skip_s`` (s, >= 0): sinusoid, identification and other runs drop samples before
+    ``t[0] + skip_s``; ``step_skip_s`` the same for step runs; ``band`` settling band (fraction
+    of the step size, (0, 1)); ``tail`` fraction of each step's interval averaged for the
+    steady-state error ((0, 1]).
+    """
+
+    skip_s: float = 10.0
+    step_skip_s: float = 0.0
+    band: float = 0.02
+    tail: float = 0.2
+
+    def skip_for(self, test: str) -> float:
+        return self.step_skip_s if test == "step" else self.skip_s
+
+    def span(self, test: str, t: np.ndarray) -> dict[str, Any]:
+        """The window of a run of kind ``test`` with times ``t``: ``{"test", "skip_s",
+        "from_s", "to_s"}`` (from/to: the first and last sample inside; None if none is)."""
+        skip = self.skip_for(test)
+        t = np.asarray(t, dtype=np.float64)
+        inside = t[t >= t[0] + skip] if t.size else t
+        return {"test": test, "skip_s": float(skip),
+                "from_s": float(inside[0]) if inside.size else None,
+                "to_s": float(inside[-1]) if inside.size else None}
+
+    def describe(self) -> str:
+        return (f"sinusoid, identification and other runs: samples from t = {_fmt(self.skip_s)} s on "
+                f"(the first {_fmt(self.skip_s)} s skipped); step runs: from t = "
+                f"{_fmt(self.step_skip_s)} s on; settling band {_fmt(100 * self.band)} % of the step; "
+                f"steady-state error = mean of reference minus response over the last "
+                f"{_fmt(100 * self.tail)} % of each step")
+
+
+#: the default window of every test kind (run summaries; reports without a suite window)
+DEFAULT_WINDOW = MetricsWindow()
+
+
+def window_text(span: Mapping[str, Any] | None) -> str:
+    """A window as a reader wants it: ``"t = 10-60 s (sinusoid window: first 10 s skipped)"``,
+    ``"t = 0-90 s (step window: whole run)"``; ``"no samples ..."`` for an empty one."""
+    if not span:
+        return "window not recorded"
+    a, b = span.get("from_s"), span.get("to_s")
+    skip = span.get("skip_s") or 0
+    kind = f"{span['test']} window: " if span.get("test") else ""
+    if a is None or b is None:
+        return f"no samples after the first {_fmt(skip)} s ({kind.rstrip(': ')})"
+    return f"t = {_fmt(a)}-{_fmt(b)} s ({kind}{'whole run' if not skip else f'first {_fmt(skip)} s skipped'})"
+
+
+def test_kind(meta: Mapping[str, Any]) -> str:
+    """``identification``, ``sinusoid``, ``step``, else the reference's kind (see the module
+    docstring); ``other`` when the run names none."""
+    if str(meta.get("controller") or "").startswith("identify") or \
+            (meta.get("tracks") or "displacement") != "displacement":
+        return "identification"
+    ref = str(meta.get("reference") or "")
+    if ref == "sine":
+        return "sinusoid"
+    if ref in ("step", "staircase"):
+        return "step"
+    return ref or "other"
+
+
+def tracking_quantity(tracks: str, unit: str) -> str:
+    """What ``rms_error`` of a run tracking ``tracks`` measures."""
+    what = {"displacement": "tracking error", "temperature": "temperature loop error",
+            "voltage": "drive error"}.get(tracks, f"{tracks} error")
+    return f"{what}: reference - {tracks} ({unit})" if unit else f"{what}: reference - {tracks}"
+
+
+def model_quantity(adapting: bool | None, identification: bool, unit: str) -> str:
+    """What ``model_rms_error`` measures: the inverse model's error, a priori while it adapts,
+    a fixed model's prediction error when it does not."""
+    if adapting is False:
+        how = "fixed model's prediction error" + (" on a fresh run" if identification else "")
+    else:
+        how = "a-priori model error while " + ("identifying" if identification else "adapting")
+    return f"{how}: measured - modelled temperature ({unit})" if unit else how
+
+
+def _clean(d: Mapping[str, Any]) -> dict[str, Any]:
+    out = {}
+    for k, v in d.items():
+        if isinstance(v, (np.floating, np.integer)):
+            v = v.item()
+        out[k] = None if isinstance(v, float) and not math.isfinite(v) else v
+    return out
+
+
+def run_summary(cols: Mapping[str, np.ndarray], meta: Mapping[str, Any], *,
+                reference_unit: str, adapting: bool | None = None,
+                window: MetricsWindow = DEFAULT_WINDOW,
+                model_unit: str = "degC") -> dict[str, Any]:
+    """The ``metrics`` block of ``meta.json`` for a run's columns (``t``, ``reference``, the
+    tracked channel, optionally ``model_error``).
+
+    Keys: ``tracks``, ``unit``, the :func:`smaexp.analysis.metrics.summary` keys
+    (``rms_error``, ``max_error``, ...) over the run's default window, ``quantity`` (what they
+    measure), ``window`` (:meth:`MetricsWindow.span`), ``whole_run`` (``rms_error``,
+    ``max_error``, ``mean_error``, ``n_samples`` over every sample), and with a ``model_error``
+    column ``model_rms_error``, ``model_max_error``, ``model_mean_error`` (same window),
+    ``model_unit``, ``model_quantity``; ``headline``: the key that is the run's quantity
+    (``model_rms_error`` for identification runs, else ``rms_error``). Empty if the run has no
+    samples to score.
+    """
+    tracks = str(meta.get("tracks") or "displacement")
+    if "t" not in cols or tracks not in cols or "reference" not in cols or len(cols["t"]) < 2:
+        return {}
+    t = np.asarray(cols["t"], dtype=np.float64)
+    r = np.asarray(cols["reference"], dtype=np.float64)
+    y = np.asarray(cols[tracks], dtype=np.float64)
+    test = test_kind(meta)
+    skip = window.skip_for(test)
+    out: dict[str, Any] = {"tracks": tracks, "unit": reference_unit}
+    out.update(M.summary(t, r, y, skip=skip, steps=(test == "step"), band=window.band, tail=window.tail))
+    out["quantity"] = tracking_quantity(tracks, reference_unit)
+    out["window"] = window.span(test, t)
+    whole = M.error_stats(t, r, y)
+    out["whole_run"] = _clean({**{k: whole[k] for k in ("rms_error", "max_error", "mean_error", "n_samples")},
+                               "from_s": float(t[0]), "to_s": float(t[-1])})
+    headline = "rms_error"
+    if "model_error" in cols:
+        e = np.asarray(cols["model_error"], dtype=np.float64)
+        st = M.error_stats(t, e, np.zeros_like(e), skip=skip)
+        out.update(model_rms_error=st["rms_error"], model_max_error=st["max_error"],
+                   model_mean_error=st["mean_error"], model_unit=model_unit,
+                   model_quantity=model_quantity(adapting, test == "identification", model_unit))
+        if test == "identification":
+            headline = "model_rms_error"
+    out["headline"] = headline
+    return _clean(out)
