@@ -312,19 +312,28 @@ def test_adaptive_runs_identification_weights_and_coefficients(small, tmp_path):
                  "--skip", str(SKIP)]) == 0
     md = (out / "report.md").read_text()
     tabs = _md_tables(md)
-    ident = tabs["Identification error of the adaptive inverse models"]
-    rows = {r[0]: r for r in ident[1:]}
+    ident = tabs["Identification: the inverse models' error"]
+    head = ident[0]
+    rows = {r[head.index("run")]: dict(zip(head, r)) for r in ident[1:]}
     assert set(rows) == {kp.name, gm.name}
-    assert rows[kp.name][4] == "3" and rows[kp.name][5] == "3" and rows[kp.name][6] == "C"
-    assert "0.5 over the last 6 s" in rows[kp.name][7]
+    assert rows[kp.name]["RMS"] == "3" and rows[kp.name]["max"] == "3" and rows[kp.name]["unit"] == "C"
+    assert rows[kp.name]["model error (the quantity)"] == "a-priori model error while adapting"
+    assert rows[kp.name]["window (s)"].startswith(f"{SKIP:g}-")
+    assert "0.5 over the last 6 s" in rows[kp.name]["model file fit_rms"]
+    # the rows carry the same number, labelled, with the window
+    doc = json.loads((out / "metrics.json").read_text())
+    row = next(r for r in doc["rows"] if r["run_id"] == kp.name and r["metric"] == "model_rms_error")
+    assert row["value"] == 3.0 and row["quantity"].startswith("a-priori model error") and row["skip_s"] == SKIP
     sine = tabs["Sinusoid response: tracking error (thesis Table 4)"]
     assert sine[0][1:] == ["PI", "KP model", "O.P. network"]
     assert _cell(sine, "RMS tracking error (cm), ours", "KP model") != "not run"
     assert "Ranking by RMS error" in md
     names = {p.name for p in out.glob("*.png")}
-    assert f"kp_weights_{kp.name[-6:]}.png" in names
-    assert {f"glomap_c_{gm.name[-6:]}.png", f"glomap_rate_c_{gm.name[-6:]}.png"} <= names
+    # figure files are named by the runs' labels (the table columns), never by run-id hashes
+    assert "kp_weights_kp-model.png" in names
+    assert {"glomap_c_o-p-network.png", "glomap_rate_c_o-p-network.png"} <= names
     assert "model_error.png" in names
+    assert not any(run[-6:] in n for n in names for run in (pi.name, kp.name, gm.name))
 
 
 def test_kp_theta_from_weights_columns_and_model_file():

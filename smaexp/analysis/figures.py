@@ -3,8 +3,12 @@
 Thesis counterparts: tracking (Figs 32, 33), temperature against its command (Fig. 23), the
 (temperature, displacement) hysteresis loop (Figs 27, 30), the identification error (Fig. 28),
 the KP weights on the Preisach triangle (Fig. 31, Table 3), the GLO-MAP coefficients over
-time (Fig. 25). Long runs are thinned to at most ``MAX_POINTS`` samples per line (every n-th
-sample, so extremes of noise may be missed by a plot but never by a metric).
+time (Fig. 25), each identified model against the measured loop (Figs 27, 29). Long runs are
+thinned to at most ``MAX_POINTS`` samples per line (every n-th sample, so extremes of noise may be
+missed by a plot but never by a metric).
+
+Figures and their files are named by the runs' labels (the report's columns), never by run ids;
+a figure's ``section`` names the table it illustrates, so the renderers put it right after it.
 """
 
 from __future__ import annotations
@@ -19,10 +23,12 @@ matplotlib.use("Agg", force=True)
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from .report import RunData, glomap_trajectory, is_glomap_run, kp_theta  # noqa: E402
+from .suite import RunData  # noqa: E402
+from .weights import glomap_trajectory, is_glomap_run, kp_theta  # noqa: E402
 
 __all__ = ["Figure", "MAX_POINTS", "tracking", "tracking_error", "temperature", "hysteresis_loop",
-           "identification_error", "kp_weights", "glomap_coefficients", "report_figures"]
+           "identification_error", "identified_models", "kp_weights", "glomap_coefficients",
+           "report_figures"]
 
 MAX_POINTS = 4000
 DPI = 90
@@ -30,12 +36,14 @@ DPI = 90
 
 @dataclass
 class Figure:
-    """One figure: ``name`` (PNG file name), ``title``, ``caption``, ``png`` (bytes)."""
+    """One figure: ``name`` (PNG file name), ``title``, ``caption``, ``png`` (bytes), and
+    ``section`` (the key of the table it illustrates, or None: with the other figures)."""
 
     name: str
     title: str
     caption: str
     png: bytes
+    section: str | None = None
 
 
 def _png(fig) -> bytes:
@@ -55,7 +63,15 @@ def _panels(runs: Sequence[RunData], height: float = 2.6):
 
 
 def _title(r: RunData) -> str:
-    return f"{r.label} — {r.run_id}"
+    return f"{r.label} ({r.test})"
+
+
+def slug(text: str) -> str:
+    """A file-name-safe form of a label: ``"O.P. network (gain 10 I)"`` -> ``"o-p-network-gain-10-i"``."""
+    out = "".join(c.lower() if c.isalnum() else "-" for c in text)
+    while "--" in out:
+        out = out.replace("--", "-")
+    return out.strip("-") or "run"
 
 
 def tracking(runs: Sequence[RunData]) -> bytes:
@@ -135,7 +151,7 @@ def hysteresis_loop(groups: dict[str, Sequence[RunData]]) -> bytes:
             s = r.signals
             k = _thin(len(s["t"]))
             ax.plot(s["temperature"][k], s["displacement"][k], lw=0.8, color=f"C{n % 10}",
-                    label=f"{r.label} ({r.run_id[-6:]})")
+                    label=r.label)
         ax.set_xlabel(f"temperature ({runs[0].units.get('temperature', 'degC')})")
         ax.set_title(name, fontsize=10)
         ax.grid(alpha=0.3)
@@ -158,6 +174,35 @@ def identification_error(runs: Sequence[RunData]) -> bytes:
         ax.set_title(_title(r), fontsize=9)
         ax.grid(alpha=0.3)
     axes[-1].set_xlabel("time (s)")
+    fig.tight_layout()
+    return _png(fig)
+
+
+def identified_models(runs: Sequence[RunData], skip: Sequence[float]) -> bytes:
+    """Each identification run's model against what it models (Figs 27, 29): the measured
+    (displacement, temperature) pairs and the model's temperature for the measured displacement
+    (measured minus ``model_error``), from the metrics window's start on; one panel per run, so
+    runs made on the same excitation (identical measured loops) stay apart."""
+    n = len(runs)
+    ncol = 2 if n > 1 else 1
+    nrow = (n + ncol - 1) // ncol
+    fig, axes = plt.subplots(nrow, ncol, figsize=(4.6 * ncol, 3.6 * nrow), squeeze=False)
+    for ax, r, sk in zip(axes.flat, runs, skip):
+        s = r.signals
+        m = s["t"] >= s["t"][0] + sk
+        k = _thin(int(m.sum()))
+        x = s["displacement"][m][k]
+        meas = s["temperature"][m][k]
+        model = (s["temperature"] - s["model_error"])[m][k]
+        ax.plot(x, meas, color="0.6", lw=0.6, label="measured")
+        ax.plot(x, model, "C4", lw=0.8, label="model")
+        ax.set_xlabel(f"displacement ({r.units.get('displacement', 'mm')})")
+        ax.set_ylabel(f"temperature ({r.units.get('temperature', 'degC')})")
+        ax.set_title(r.label, fontsize=9)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, loc="upper left")
+    for ax in list(axes.flat)[n:]:
+        ax.set_visible(False)
     fig.tight_layout()
     return _png(fig)
 
@@ -216,50 +261,84 @@ def glomap_coefficients(t: np.ndarray, coef: np.ndarray, names: Sequence[str],
     return _png(fig)
 
 
+_TEST_TITLES = {"sinusoid": "Sinusoid response (Fig. 33)", "step": "Step response (Fig. 32)"}
+
+
+def _section(test: str) -> str:
+    return test if test in ("sinusoid", "step") else f"test-{test}"
+
+
 def report_figures(runs: Sequence[RunData], skip_for) -> list[Figure]:
-    """Every figure the runs support. ``skip_for(test) -> s`` gives each run's metrics window start."""
+    """Every figure the runs support. ``skip_for(test) -> s`` gives each run's metrics window start.
+
+    The tracking figure of each test kind goes beside that kind's table; identification runs
+    get their models against the measured loop and their model error over time beside the
+    identification table (not the temperature loop's tracking, which is the same for every
+    identification on the same excitation)."""
     figs: list[Figure] = []
-    for test, label in (("sinusoid", "Sinusoid response (Fig. 33)"), ("step", "Step response (Fig. 32)"),
-                        ("identification", "Identification runs (Ch. VI-A)"), ("other", "Other runs")):
+    tests = [t for t in dict.fromkeys(r.test for r in runs) if t != "identification"]
+    tests.sort(key=lambda t: (t != "sinusoid", t != "step"))
+    for test in tests:
         sel = [r for r in runs if r.test == test and "reference" in r.signals]
         if not sel:
             continue
+        label = _TEST_TITLES.get(test, f"{test.capitalize()} response")
         figs.append(Figure(f"{test}_tracking.png", f"{label}: reference and response",
-                           "Reference (dashed) and the tracked measurement (displacement; temperature for identification runs), one panel per run.", tracking(sel)))
+                           "Reference (dashed) and the displacement, one panel per controller.",
+                           tracking(sel), section=_section(test)))
         figs.append(Figure(f"{test}_error.png", f"{label}: tracking error",
                            "Reference minus displacement; the dotted line marks where the metrics window starts.",
                            tracking_error(sel, [skip_for(test) for _ in sel])))
         figs.append(Figure(f"{test}_temperature.png", f"{label}: temperature and its command",
                            "Wire temperature, the temperature command of the adaptive inverse controllers "
                            "(dashed, where recorded) and the drive voltage.", temperature(sel)))
-    with_loop = [r for r in runs if "temperature" in r.signals and "displacement" in r.signals]
+    with_loop = [r for r in runs if "temperature" in r.signals and "displacement" in r.signals
+                 and r.test != "identification"]
     if with_loop:
-        groups = {test: [r for r in with_loop if r.test == test]
-                  for test in ("sinusoid", "step", "identification", "other")}
+        groups = {test: [r for r in with_loop if r.test == test] for test in tests}
         figs.append(Figure("hysteresis.png", "Hysteresis loop (Figs 27, 30)",
-                           "Displacement against measured temperature, one panel per kind of run.",
-                           hysteresis_loop(groups)))
-    ident = [r for r in runs if "model_error" in r.signals]
+                           "Displacement against measured temperature, one panel per kind of run, its "
+                           "controllers overlaid.", hysteresis_loop(groups)))
+    ident = [r for r in runs if r.test == "identification" and "model_error" in r.signals
+             and "temperature" in r.signals and "displacement" in r.signals]
     if ident:
-        figs.append(Figure("model_error.png", "Identification error (Fig. 28)",
-                           "The adaptive inverse model's identification error over time.",
-                           identification_error(ident)))
+        figs.append(Figure("identification_models.png", "Identified models against the measured loop (Figs 27, 29)",
+                           "Each identification run: the measured temperature against the measured "
+                           "displacement (grey) and the model's temperature for that displacement (its "
+                           "output), from the metrics window's start on.",
+                           identified_models(ident, [skip_for("identification") for _ in ident]),
+                           section="identification"))
+    with_err = [r for r in runs if "model_error" in r.signals]
+    if with_err:
+        figs.append(Figure("model_error.png", "Model error over time (Fig. 28)",
+                           "Each adaptive inverse model's error (measured minus modelled temperature) over "
+                           "time, one panel per run.", identification_error(with_err), section="identification"))
+    used: set[str] = set()
+
+    def unique(stem: str, r: RunData) -> str:
+        for cand in (f"{stem}_{slug(r.label)}", f"{stem}_{r.test}_{slug(r.label)}",
+                     f"{stem}_{r.test}_{slug(r.label)}_{r.run_id[-6:]}"):
+            if cand not in used:
+                used.add(cand)
+                return cand + ".png"
+        raise AssertionError("run ids are unique")
+
     for r in runs:
         kp = kp_theta(r)
         if kp is not None:
             theta, rng, src = kp
-            figs.append(Figure(f"kp_weights_{r.run_id[-6:]}.png", f"KP weights on the Preisach triangle (Fig. 31): {r.run_id}",
+            figs.append(Figure(unique("kp_weights", r), f"KP weights on the Preisach triangle (Fig. 31): {_title(r)}",
                                f"Final weights θ_ij from {src}; K = {theta.shape[0]}, input range "
-                               f"{rng[0]:g} to {rng[1]:g}.", kp_weights(theta, rng, f"KP weights — {r.run_id}")))
+                               f"{rng[0]:g} to {rng[1]:g}.", kp_weights(theta, rng, f"KP weights — {_title(r)}")))
         if is_glomap_run(r):
             for group, t, coef, names in glomap_trajectory(r):
                 if coef.size == 0 or np.all(coef == coef[:1]):
                     continue  # a fixed model: nothing moves (its weights are in its model file)
                 what = "rate model (eq. 42)" if group.startswith("rate") else "model (eq. 37)"
                 stem = group.rstrip("_") or "c"
-                figs.append(Figure(f"glomap_{stem}_{r.run_id[-6:]}.png",
-                                   f"GLO-MAP coefficients over time (Fig. 25), {what}: {r.run_id}",
+                figs.append(Figure(unique(f"glomap_{stem}", r),
+                                   f"GLO-MAP coefficients over time (Fig. 25), {what}: {_title(r)}",
                                    f"Each coefficient ({names[0]}..{names[-1]}) of the adaptive inverse "
                                    f"GLO-MAP {what}, from weights.parquet.",
-                                   glomap_coefficients(t, coef, names, f"GLO-MAP {what} — {r.run_id}")))
+                                   glomap_coefficients(t, coef, names, f"GLO-MAP {what} — {_title(r)}")))
     return figs

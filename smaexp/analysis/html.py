@@ -11,7 +11,9 @@ from html import escape
 from typing import Sequence
 
 from .figures import Figure
-from .report import Report, Table
+from .render import place_figures
+from .report import Report
+from .tables import Table
 
 __all__ = ["render_html", "table_html"]
 
@@ -57,22 +59,26 @@ def _figure_html(f: Figure) -> str:
 
 
 def render_html(report: Report, figures: Sequence[Figure]) -> str:
-    """The whole report as one HTML document (UTF-8), figures inline."""
+    """The whole report as one HTML document (UTF-8), figures inline: each key figure right after
+    the table it illustrates, the others at the end."""
     parts = [f"<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
              f"<title>smaexp report: {escape(report.name)}</title><style>{_CSS}</style></head><body>",
              f"<h1>smaexp report: {escape(report.name)}</h1>",
              "<p>Controllers compared as in the thesis, Ch. VI-B (Table 4, Fig. 32), on our runs.</p>",
              f"<p><b>Metrics window.</b> {escape(report.window.describe())}.</p>"]
-    parts += [table_html(t) for t in report.tables]
+    beside, rest = place_figures(report, figures)
+    for t in report.tables:
+        parts.append(table_html(t))
+        parts += [_figure_html(f) for f in beside.get(t.key, [])]
     parts.append("<h2 id=\"comparison\">How ours compare</h2>")
     parts += [f"<p>{escape(p)}</p>" for p in report.comparison]
     if report.problems:
         parts.append("<h2 id=\"problems\">Problems noticed</h2><ul>")
         parts += [f"<li>{escape(p)}</li>" for p in report.problems]
         parts.append("</ul>")
-    if figures:
+    if rest:
         parts.append("<h2 id=\"figures\">Figures</h2>")
-        parts += [_figure_html(f) for f in figures]
+        parts += [_figure_html(f) for f in rest]
     parts.append("<p class=\"note\">All numbers: <code>metrics.csv</code> / <code>metrics.json</code> "
                  "beside this file (full precision, one row per run and metric).</p></body></html>\n")
     return "\n".join(parts)

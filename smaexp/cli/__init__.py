@@ -12,6 +12,7 @@ import typer
 from ..errors import SmaexpError
 from . import catalog as _catalog
 from . import data as _data
+from . import kinds as _kinds
 from . import report as _report
 from . import runs as _runs
 from . import view as _view
@@ -40,6 +41,7 @@ _catalog.register(app)
 _data.register(app)
 _view.register(app)
 _report.register(app)
+_kinds.register(app)
 
 
 def _print_error(err: SmaexpError) -> None:

@@ -9,14 +9,15 @@ from typing import Annotated, Callable, Optional, Sequence
 
 import typer
 
+from ..analysis.windows import DEFAULT_WINDOW
 from ..errors import UsageError
-
-DataOpt = Annotated[Path, typer.Option("--data", help="data root (runs in DATA/runs/<run_id>)")]
+from .common import DataOpt
 
 
 def make_report(items: Sequence[str], data_root: str | os.PathLike, out_dir: str | os.PathLike, *,
                 overrides: Sequence[str] = (), fresh: bool = False, skip_s: float | None = None,
-                name: str | None = None, figures: bool = True, on_event: Callable[[str, str, str], None] | None = None):
+                step_skip_s: float | None = None, name: str | None = None, figures: bool = True,
+                on_event: Callable[[str, str, str], None] | None = None):
     """Resolve (and run what is missing), compute, draw and write the report folder.
 
     Writes ``report.md``, ``metrics.csv``, ``metrics.json``, ``report.html`` and the figure PNGs
@@ -27,11 +28,12 @@ def make_report(items: Sequence[str], data_root: str | os.PathLike, out_dir: str
 
     refs, suite = R.resolve_runs(items, data_root, overrides=overrides, fresh=fresh,
                                    on_event=on_event)
-    window = suite.window if suite is not None else R.MetricsWindow()
-    if skip_s is not None:
-        if not skip_s >= 0:
-            raise UsageError(f"--skip must be a number of seconds >= 0, got {skip_s!r}")
-        window = replace(window, skip_s=float(skip_s))
+    window = suite.window if suite is not None else DEFAULT_WINDOW
+    for opt, key, v in (("--skip", "skip_s", skip_s), ("--step-skip", "step_skip_s", step_skip_s)):
+        if v is not None:
+            if not v >= 0:
+                raise UsageError(f"{opt} must be a number of seconds >= 0, got {v!r}")
+            window = replace(window, **{key: float(v)})
     runs = [R.load_run(ref) for ref in refs]
     one_suite = suite is not None and len(items) == 1
     rep = R.compute_report(runs, window, name=name or (suite.name if one_suite else Path(out_dir).name))
@@ -50,7 +52,7 @@ def make_report(items: Sequence[str], data_root: str | os.PathLike, out_dir: str
         atomic_write(out / f.name, lambda tmp, b=f.png: Path(tmp).write_bytes(b))
     atomic_write_text(out / "metrics.csv", R.metric_rows_csv(rep.rows))
     atomic_write_text(out / "metrics.json", R.metric_rows_json(rep))
-    atomic_write_text(out / "report.md", R.render_markdown(rep, [(f.name, f.title) for f in figs]))
+    atomic_write_text(out / "report.md", R.render_markdown(rep, figs))
     atomic_write_text(out / "report.html", render_html(rep, figs))
     return rep, figs, refs
 
@@ -58,14 +60,21 @@ def make_report(items: Sequence[str], data_root: str | os.PathLike, out_dir: str
 def register(app: typer.Typer) -> None:
     @app.command()
     def report(items: Annotated[list[str], typer.Argument(
-                   help="suite files, spec files or run ids", metavar="SUITE_OR_RUNS...")],
+                   help="suite files, spec files or runs (a run id, folder or name: NAME, NAME@STATUS, "
+                        "NAME~N as in `smaexp show`)", metavar="SUITE_OR_RUN")],
                out: Annotated[Optional[Path], typer.Option(
                    "--out", help="output folder (default reports/<suite name>)")] = None,
                data: DataOpt = Path("data"),
                set_: Annotated[Optional[list[str]], typer.Option(
-                   "--set", help="override every suite spec: key.path=value (repeatable)")] = None,
+                   "--set", metavar="KEY=VALUE", help="override every suite spec: key.path=value (repeatable; "
+                   "a relative path is relative to the current folder)")] = None,
                skip: Annotated[Optional[float], typer.Option(
-                   "--skip", help="sinusoid metrics window: skip the first SKIP s (default: the suite's, else 20)")] = None,
+                   "--skip", metavar="SECONDS", help="metrics window of sinusoid, identification and other "
+                   f"non-step runs: skip their first SECONDS (default: the suite file's metrics.skip_s, else "
+                   f"{DEFAULT_WINDOW.skip_s:g}; the report states the window used)")] = None,
+               step_skip: Annotated[Optional[float], typer.Option(
+                   "--step-skip", metavar="SECONDS", help="the same for step runs (default: the suite "
+                   f"file's metrics.step_skip_s, else {DEFAULT_WINDOW.step_skip_s:g})")] = None,
                fresh: Annotated[bool, typer.Option(
                    "--fresh", help="run every suite spec anew instead of reusing stored runs")] = False,
                no_figures: Annotated[bool, typer.Option("--no-figures", help="tables only")] = False) -> None:
@@ -83,14 +92,13 @@ def register(app: typer.Typer) -> None:
             first = Path(items[0]) if items else Path("report")
             target = Path("reports") / (first.stem if first.suffix in (".yaml", ".yml") else "report")
         rep, figs, refs = make_report(items, data, target, overrides=set_ or [], fresh=fresh, skip_s=skip,
-                                      figures=not no_figures, on_event=tell)
+                                      step_skip_s=step_skip, figures=not no_figures, on_event=tell)
         n_ran = sum(r.source == "ran" for r in refs)
         plural = (lambda n, w: f"{n} {w}{'' if n == 1 else 's'}")
         typer.echo(f"report   {target}  ({plural(len(refs), 'run')}, {n_ran} new; {plural(len(figs), 'figure')})")
-        for t in rep.tables:
-            if t.key == "sinusoid":
-                for row in t.rows:
-                    if row[0].endswith("(cm), ours") or row[0].endswith("(cm), thesis"):
-                        typer.echo("  " + row[0].ljust(38) + "  ".join(c.rjust(10) for c in row[1:]))
+        typer.echo(f"window   {rep.window.describe()}")
+        from ..analysis.render import terminal_summary
+        for line in terminal_summary(rep):
+            typer.echo(line)
         for p in rep.problems:
             typer.echo(f"warning: {p}", err=True)

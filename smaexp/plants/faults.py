@@ -59,15 +59,15 @@ class Fault:
     and ``ambient_c`` deg C, ``stop_mm`` mm, ``mass_g`` g.
     """
 
-    kind: str
-    at: float
-    channel: str | None = None
-    duration: float | None = None
-    sigma: float | None = None
-    reading_c: float | None = None
-    stop_mm: float | None = None
-    ambient_c: float | None = None
-    mass_g: float | None = None
+    kind: str                      # what happens (see the table above)
+    at: float                      # [s] run time it starts
+    channel: str | None = None     # temperature or displacement
+    duration: float | None = None  # [s] how long it lasts; None = to the end of the run
+    sigma: float | None = None     # [sensor] sigma of the extra noise
+    reading_c: float | None = None  # the reading of an open thermocouple (AD595 rail)
+    stop_mm: float | None = None   # where the load falls to when the wire breaks
+    ambient_c: float | None = None  # the new ambient temperature
+    mass_g: float | None = None    # the new hanging mass
 
     def __post_init__(self):
         key = f"faults[{self.kind}@{self.at}]"

@@ -29,10 +29,10 @@ class SensorParams:
     ``quantization`` = 0 no rounding.
     """
 
-    noise: float
-    offset: float = 0.0
-    quantization: float = 0.0
-    lag_s: float = 0.0
+    noise: float                # [sensor] sigma of the reading's Gaussian noise
+    offset: float = 0.0         # [sensor] added to every reading
+    quantization: float = 0.0   # [sensor] step the reading is rounded to; 0 = none
+    lag_s: float = 0.0          # first-order lag of the reading; 0 = none
 
     def __post_init__(self):
         for name in ("noise", "offset", "quantization", "lag_s"):

@@ -70,7 +70,7 @@ class WireParams:
     density_kg_m3: float = 6450.0         # Dynalloy Flexinol data
     specific_heat_j_kgk: float = 837.0    # Dynalloy Flexinol data
     resistance_ohm_per_mm: float = 0.33 / 25.4   # Table 1: 0.33 ohm/in -> 3.96 ohm for 1 ft
-    austenite_resistance_ratio: float = 1.0       # R_A / R_M; 1 = phase-independent
+    austenite_resistance_ratio: float = 1.0       # [1] R_A / R_M; 1 = phase-independent
     max_current_a: float = 1.75           # Table 1: 1750 mA for the 0.012 in wire
 
     def __post_init__(self):
@@ -121,10 +121,10 @@ class ThermalParams:
     chosen so that tau = rho c d / (4 h) is about 5.5 s for the default wire.
     """
 
-    ambient_c: float = 20.0
-    h_w_m2k: float = 75.0          # tau about 5.5 s for the 0.012 in wire
+    ambient_c: float = 20.0             # ambient (room) temperature
+    h_w_m2k: float = 75.0          # convection coefficient; tau about 5.5 s for the 0.012 in wire
     h_slope_w_m2k2: float = 0.0    # h(T) = h + h_slope |T - T_amb|; 0 = constant h
-    latent_heat: bool = True
+    latent_heat: bool = True            # include the latent heat of transformation
     latent_heat_j_kg: float = 24200.0   # Dynalloy: about 24.2 kJ/kg
 
     def __post_init__(self):

@@ -321,10 +321,10 @@ class StrokeParams:
     cold (xi = 1) wire under the initial load, so y = 0 at reset; a later load change moves it.
     """
 
-    strain_max: float = 0.055  # 16.8 mm on 1 ft: inside the thesis's KP range 0-1.8 cm
-    e_martensite_gpa: float = 28.0  # Dynalloy Flexinol: 4 Msi martensite
-    e_austenite_gpa: float = 83.0   # 12 Msi austenite
-    elastic: bool = True
+    strain_max: float = 0.055  # [1] recoverable strain: 16.8 mm on 1 ft: inside the thesis's KP range 0-1.8 cm
+    e_martensite_gpa: float = 28.0  # Young's modulus of martensite; Dynalloy Flexinol: 4 Msi martensite
+    e_austenite_gpa: float = 83.0   # Young's modulus of austenite; 12 Msi austenite
+    elastic: bool = True       # include the load's elastic stretch of the wire
 
     def __post_init__(self):
         if not (isinstance(self.strain_max, (int, float)) and 0.0 < self.strain_max < 0.1):

@@ -34,3 +34,15 @@ class Section(BaseModel):
     def kwargs(self, *, exclude: set[str] = frozenset()) -> dict[str, Any]:
         """The section's fields as constructor keyword arguments (without ``kind``)."""
         return {k: getattr(self, k) for k in type(self).model_fields if k != "kind" and k not in exclude}
+
+
+def param(default: Any = ..., *, unit: str | None = None, **kw: Any) -> Any:
+    """A pydantic ``Field`` with a ``unit`` (``json_schema_extra``), read by
+    :mod:`smaexp.spec.describe` (``smaexp kinds``). ``unit="ref"``: the reference's unit (mm,
+    degC or V, by controller); ``"1"``: dimensionless. Without a unit, the field name's suffix
+    (``_mm``, ``_c``, ``_s``, ...) gives it."""
+    from pydantic import Field
+
+    if unit is not None:
+        kw["json_schema_extra"] = {**(kw.get("json_schema_extra") or {}), "unit": unit}
+    return Field(default, **kw)

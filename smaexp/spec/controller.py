@@ -7,7 +7,7 @@ from typing import Annotated, ClassVar, Literal, Union
 from pydantic import Field, model_validator
 
 from ..control import pid
-from .base import Section
+from .base import Section, param
 from .controller_inverse import IdentifyGloMapCtrl, IdentifyKPCtrl, InverseGloMapCtrl, InverseKPCtrl
 
 
@@ -28,14 +28,17 @@ class _Ctrl(Section):
 
 
 class _PIDFields(_Ctrl):
-    kp: float = Field(description="proportional gain (V per unit of error)")
-    ki: float = Field(0.0, description="integral gain (V per unit of error and second)")
-    kd: float = Field(0.0, description="derivative gain on the measurement (V s per unit)")
-    v_min: float = Field(0.0, ge=0, description="V")
-    v_max: float = Field(7.0, gt=0, description="V")
-    derivative_tau: float = Field(0.0, ge=0, description="derivative filter time constant (s)")
-    actuation: Literal["voltage", "power"] = "voltage"
-    resistance_ohm: float | None = Field(None, gt=0)
+    kp: float = param(unit="V/ref", description="proportional gain (V per unit of error; with "
+                      "actuation: power, W or V^2 per unit)")
+    ki: float = param(0.0, unit="V/(ref s)", description="integral gain (V per unit of error and second)")
+    kd: float = param(0.0, unit="V s/ref", description="derivative gain, on the measurement (V s per unit)")
+    v_min: float = param(0.0, ge=0, unit="V", description="lowest drive voltage")
+    v_max: float = param(7.0, gt=0, unit="V", description="highest drive voltage")
+    derivative_tau: float = param(0.0, ge=0, unit="s", description="derivative filter time constant")
+    actuation: Literal["voltage", "power"] = Field("voltage", description="what the PID outputs: the "
+                                                   "voltage, or the heating power (V = sqrt(P R), eq. 33)")
+    resistance_ohm: float | None = Field(None, gt=0, description="wire resistance for actuation: power "
+                                         "(null: the output is V^2)")
 
 
 class DisplacementPIDCtrl(_PIDFields):
@@ -55,8 +58,8 @@ class TemperaturePIDCtrl(_PIDFields):
 class OpenLoopCtrl(_Ctrl):
     """The reference is the voltage (V); for identification runs."""
     kind: Literal["open_loop_voltage"]
-    v_min: float = Field(0.0, ge=0)
-    v_max: float = Field(7.0, gt=0)
+    v_min: float = param(0.0, ge=0, unit="V", description="lowest drive voltage (the reference is clipped)")
+    v_max: float = param(7.0, gt=0, unit="V", description="highest drive voltage (the reference is clipped)")
     builds = pid.OpenLoopVoltage
     tracks = "voltage"
     reference_unit = "V"

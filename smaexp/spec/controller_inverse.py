@@ -33,7 +33,7 @@ from ..errors import ModelFileError, SmaexpError
 from ..models.files import load_model
 from ..models.glomap import GloMapModel
 from ..models.kp import KPModel
-from .base import Section
+from .base import Section, param
 
 __all__ = ["TempPIDSection", "InverseKPCtrl", "InverseGloMapCtrl", "IdentifyKPCtrl",
            "IdentifyGloMapCtrl"]
@@ -42,14 +42,16 @@ __all__ = ["TempPIDSection", "InverseKPCtrl", "InverseGloMapCtrl", "IdentifyKPCt
 class TempPIDSection(Section):
     """The inner temperature loop (deg C -> V), :class:`~smaexp.control.pid.TemperaturePID`;
     its components are logged as ``temp_pid_p``, ``temp_pid_i``, ``temp_pid_d``."""
-    kp: float = Field(1.6, description="V per deg C")
-    ki: float = Field(0.5, description="V per (deg C s)")
-    kd: float = Field(0.0, description="V s per deg C")
-    v_min: float = Field(0.0, ge=0, description="V")
-    v_max: float = Field(7.0, gt=0, description="V")
-    derivative_tau: float = Field(0.0, ge=0, description="s")
-    actuation: Literal["voltage", "power"] = "voltage"
-    resistance_ohm: Optional[float] = Field(None, gt=0)
+    kp: float = param(1.6, unit="V/degC", description="proportional gain of the temperature loop")
+    ki: float = param(0.5, unit="V/(degC s)", description="integral gain of the temperature loop")
+    kd: float = param(0.0, unit="V s/degC", description="derivative gain, on the measured temperature")
+    v_min: float = param(0.0, ge=0, unit="V", description="lowest drive voltage")
+    v_max: float = param(7.0, gt=0, unit="V", description="highest drive voltage")
+    derivative_tau: float = param(0.0, ge=0, unit="s", description="derivative filter time constant")
+    actuation: Literal["voltage", "power"] = Field("voltage", description="what the PID outputs: the "
+                                                   "voltage, or the heating power (V = sqrt(P R), eq. 33)")
+    resistance_ohm: Optional[float] = Field(None, gt=0, description="wire resistance for actuation: "
+                                            "power (null: the output is V^2)")
 
     def make(self) -> TemperaturePID:
         return TemperaturePID(**self.kwargs(), prefix="temp_pid")
@@ -128,8 +130,9 @@ class _KPFields(_InverseCtrl):
     input_range_mm: Optional[tuple[float, float]] = Field(
         None, description="KP grid range (mm); default [0, 18] (Ch. VI-A)")
     a_mm: Optional[float] = Field(None, gt=0, description="ridge width (mm); None = eq. (43)")
-    theta_init: Literal["zeros", "eq28"] = "zeros"
-    gamma: float = Field(10.0, ge=0, description="adaptation gain, eq. (25) (Ch. VI-A: 10)")
+    theta_init: Literal["zeros", "eq28"] = Field("zeros", description="initial weights without a "
+                                                  "model file: zeros, or eq. (28)'s")
+    gamma: float = param(10.0, ge=0, unit="1", description="adaptation gain, eq. (25) (Ch. VI-A: 10)")
     bounds: Literal["nonnegative", "eq29", "none"] = Field(
         "nonnegative", description="projection, eq. (26): nonnegative (Ch. VI-A), eq29, none")
 
@@ -159,11 +162,11 @@ class _GloMapFields(_InverseCtrl):
     input_range_mm: Optional[tuple[float, float]] = Field(
         None, description="default [0, 15] mm: the thesis's displacement / 1.5 cm")
     thesis_form: Optional[bool] = Field(None, description="eq. (37)'s same-x form; default true")
-    gain: float = Field(10.0, ge=0, description="Gamma = gain I, eq. (40) (thesis: 10)")
+    gain: float = param(10.0, ge=0, unit="1", description="Gamma = gain I, eq. (40) (thesis: 10)")
     rate_model: bool = Field(True, description="identify the rate model g12, eq. (42)")
     rate_range_mm_s: tuple[float, float] = Field(
         (-100.0, 100.0), description="g12 input range (mm/s): the thesis's rate / 10 cm/s, signed")
-    rate_gain: float = Field(0.15, ge=0, description="Gamma of g12 (thesis: 0.15)")
+    rate_gain: float = param(0.15, ge=0, unit="1", description="Gamma of g12 (thesis: 0.15)")
     rate_lead_s: float = Field(0.0, ge=0, description="T_cmd += rate_lead_s g12(dr/dt); 0 = "
                                                       "identification only")
     rate_tau_s: float = Field(0.05, gt=0, description="rate filter time constant (s)")

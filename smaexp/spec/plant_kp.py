@@ -11,7 +11,7 @@ from ..plants.kp_wire import KPWire, make_kp_model, transformation_weights
 from ..plants.sensors import SensorParams
 from ..plants.thermal import ThermalParams, WireParams
 from ..plants.transformation import TransformationParams
-from .base import Section
+from .base import Section, param
 from .plant_sim import (LVDTSection, ThermalSection, ThermocoupleSection, TransformationSection,
                         WireSection)
 
@@ -25,19 +25,22 @@ class KPWirePlant(Section):
     (see :func:`smaexp.plants.kp_wire.transformation_weights`).
     """
     kind: Literal["kp_wire"]
-    K: int = Field(17, ge=2, le=200)
-    input_range_c: tuple[float, float] = (20.0, 100.0)
-    a: Optional[float] = Field(None, gt=0, description="ridge width (C); null = eq. (43)")
-    weights: Optional[list[list[float]]] = None
-    model_file: Optional[str] = None
-    stroke_mm: float = Field(16.7, gt=0)
+    K: int = Field(17, ge=2, le=200, description="KP grid size (K x K operators)")
+    input_range_c: tuple[float, float] = Field((20.0, 100.0), description="temperature range of the KP grid")
+    a: Optional[float] = param(None, gt=0, unit="degC", description="ridge width; null = eq. (43)")
+    weights: Optional[list[list[float]]] = param(None, unit="mm", description="K x K weights (row i = "
+                                                 "down switch, column j = up switch; upper triangle)")
+    model_file: Optional[str] = Field(None, description="a KP model file (temperature -> mm), relative "
+                                      "to the spec's folder; its K, range and ridge width are used")
+    stroke_mm: float = Field(16.7, gt=0, description="stroke of the default weights (no weights, no model_file)")
     transformation: TransformationSection = Field(default_factory=TransformationSection)
     wire: WireSection = Field(default_factory=WireSection)
     thermal: ThermalSection = Field(default_factory=ThermalSection)
     thermocouple: ThermocoupleSection = Field(default_factory=ThermocoupleSection)
     lvdt: LVDTSection = Field(default_factory=LVDTSection)
-    supply_v: tuple[float, Optional[float]] = (0.0, None)
-    initial_c: Optional[float] = None
+    supply_v: tuple[float, Optional[float]] = Field((0.0, None), description="[lowest, highest] voltage "
+                                                    "the supply delivers (null: no upper limit)")
+    initial_c: Optional[float] = Field(None, description="wire temperature at t = 0 (null: the ambient)")
 
     @model_validator(mode="after")
     def _check(self):

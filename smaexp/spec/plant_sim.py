@@ -37,6 +37,7 @@ def mirror(dc: type, name: str, defaults: object | None = None) -> type[Section]
             default = ...
         fields[f.name] = (hints[f.name], default)
     model = create_model(name, __base__=Section, __doc__=(dc.__doc__ or "").strip(), **fields)
+    model.__mirrors__ = dc  # smaexp.spec.describe reads the dataclass's field comments
     return model
 
 
@@ -74,8 +75,9 @@ class SimulatedWirePlant(Section):
     load_g: float = Field(500.0, ge=0, description="hanging mass (g)")
     thermocouple: ThermocoupleSection = Field(default_factory=ThermocoupleSection)
     lvdt: LVDTSection = Field(default_factory=LVDTSection)
-    supply_v: tuple[float, Optional[float]] = (0.0, None)
-    initial_c: Optional[float] = None
+    supply_v: tuple[float, Optional[float]] = Field((0.0, None), description="[lowest, highest] voltage "
+                                                    "the supply delivers (null: no upper limit)")
+    initial_c: Optional[float] = Field(None, description="wire temperature at t = 0 (null: the ambient)")
     faults: list[FaultSection] = Field(default_factory=list)
 
     def make(self, loaded=None, path: tuple = ("plant",)) -> SimulatedWire:

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from pydantic import Field, field_validator, model_validator
 
-from .base import Section
+from .base import Section, param
 from .controller import Controller
 from .plant import Plant
 from .reference import Reference
@@ -13,17 +13,21 @@ from .reference import Reference
 
 class SafetySection(Section):
     """Interlocks; see :mod:`smaexp.safety` for what each one does. ``null`` disables one."""
-    max_voltage_v: float = Field(10.0, gt=0)
-    max_temperature_c: float = 120.0
-    max_current_a: float | None = Field(2.5, gt=0)
-    max_power_w: float | None = Field(20.0, gt=0)
-    displacement_min_mm: float | None = -5.0
-    displacement_max_mm: float | None = 25.0
-    sensor_range_c: tuple[float, float] | None = (-40.0, 400.0)
-    stuck_s: float | None = Field(2.0, gt=0)
-    stuck_dv_v: float = Field(0.1, ge=0)
-    max_temperature_jump_c: float | None = Field(20.0, gt=0)
-    max_displacement_jump_mm: float | None = Field(5.0, gt=0)
+    max_voltage_v: float = Field(10.0, gt=0, description="trip above this drive voltage")
+    max_temperature_c: float = Field(120.0, description="trip above this measured temperature")
+    max_current_a: float | None = Field(2.5, gt=0, description="trip above this wire current")
+    max_power_w: float | None = Field(20.0, gt=0, description="trip above this heating power")
+    displacement_min_mm: float | None = Field(-5.0, description="trip below this measured displacement")
+    displacement_max_mm: float | None = Field(25.0, description="trip above this measured displacement")
+    sensor_range_c: tuple[float, float] | None = Field(
+        (-40.0, 400.0), description="a temperature reading outside is a sensor fault (open thermocouple)")
+    stuck_s: float | None = Field(2.0, gt=0, description="trip when a reading has not changed for this "
+                                  "long while the drive moves (a stuck sensor)")
+    stuck_dv_v: float = Field(0.1, ge=0, description="the drive change that counts as moving, for stuck_s")
+    max_temperature_jump_c: float | None = Field(20.0, gt=0, description="trip on a temperature jump "
+                                                 "larger than this in one step")
+    max_displacement_jump_mm: float | None = Field(5.0, gt=0, description="trip on a displacement jump "
+                                                   "larger than this in one step")
 
     @model_validator(mode="after")
     def _consistent(self):
@@ -40,9 +44,10 @@ class SafetySection(Section):
 
 class OutputsSection(Section):
     """Where the run goes besides its Parquet dataset."""
-    rerun: list[str] = Field(default_factory=list, description="save[=PATH] | spawn | connect[=URL]")
+    rerun: list[str] = Field(default_factory=list, description="stream to Rerun: save[=PATH] | spawn | "
+                             "connect[=URL] (as `smaexp run --rerun`)")
     flush_interval_s: float = Field(1.0, gt=0, le=60, description="wall seconds between dataset flushes")
-    pace: float | None = Field(None, gt=0, description="simulated s per wall s (1 = real time); "
+    pace: float | None = param(None, gt=0, unit="1", description="simulated s per wall s (1 = real time); "
                                "null = as fast as possible")
     weights_every_s: float = Field(0.1, gt=0, description="simulated seconds between stored model weights")
 
@@ -67,16 +72,18 @@ class OutputsSection(Section):
 
 class Spec(Section):
     """One experiment: a reference, a plant, a controller, safety limits and outputs."""
-    name: str = Field(min_length=1)
-    description: str = ""
-    seed: int = 0
-    duration: float = Field(gt=0, description="s")
-    dt: float = Field(gt=0, le=1.0, description="s")
-    reference: Reference
-    plant: Plant
-    controller: Controller
-    safety: SafetySection = Field(default_factory=SafetySection)
-    outputs: OutputsSection = Field(default_factory=OutputsSection)
+    name: str = Field(min_length=1, description="the experiment's name (runs are named by it: "
+                      "`smaexp show NAME`)")
+    description: str = Field("", description="free text, kept in meta.json")
+    seed: int = Field(0, description="seed of every random draw (sensor noise); same seed, same run")
+    duration: float = param(gt=0, unit="s", description="length of the run")
+    dt: float = param(gt=0, le=1.0, unit="s", description="fixed control step")
+    reference: Reference = Field(description="the reference signal: `smaexp kinds reference`")
+    plant: Plant = Field(description="the plant: `smaexp kinds plant`")
+    controller: Controller = Field(description="the controller: `smaexp kinds controller`")
+    safety: SafetySection = Field(default_factory=SafetySection, description="interlocks: `smaexp kinds safety`")
+    outputs: OutputsSection = Field(default_factory=OutputsSection, description="streaming and flushing: "
+                                    "`smaexp kinds outputs`")
 
     @model_validator(mode="after")
     def _steps(self):

@@ -1,0 +1,102 @@
+"""The report's metric rows: one per run and metric, each with its unit, what it measures and
+the window it covers (``metrics.csv`` / ``metrics.json``; every table cell is one of them).
+
+Every value is a :func:`smaexp.analysis.metrics.summary` or
+:func:`~smaexp.analysis.metrics.error_stats` value of a run's ``signals.parquet``, so it can be
+recomputed from the Parquet files alone. The names are those of ``meta.json``'s ``metrics``
+(:func:`smaexp.analysis.windows.run_summary`), so the same run has the same number under the
+same name in ``smaexp runs`` and in a report with the default window:
+
+- ``rms_error``, ``max_error``, ``mean_error``, ``n_samples``, ``n_ignored``, ``duration``: the
+  reference minus the tracked channel (the displacement; for an identification run the
+  temperature loop's error);
+- step runs: ``n_steps`` and ``{heating,cooling}_{rise_time,overshoot_pct,settling_time,
+  steady_state_error}``;
+- runs with a ``model_error`` column: ``model_rms_error``, ``model_max_error``,
+  ``model_mean_error``: the inverse model's error (a priori while it adapts; the fixed model's
+  prediction error otherwise). This is an identification run's quantity;
+- runs with temperature and displacement: ``loop_area`` of the (temperature, displacement) loop.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from . import metrics as M
+from .suite import RunData
+from .windows import MetricsWindow, model_quantity, tracking_quantity
+
+__all__ = ["METRIC_FIELDS", "STEP_METRICS", "run_metrics", "adapting", "value"]
+
+#: the columns of metrics.csv, in order
+METRIC_FIELDS = ["run_id", "spec", "controller", "test", "metric", "value", "unit", "quantity",
+                 "skip_s", "from_s", "to_s"]
+
+STEP_METRICS = [  # (key, label, unit)
+    ("rise_time", "rise time", "s"),
+    ("overshoot_pct", "overshoot", "%"),
+    ("settling_time", "settling time", "s"),
+    ("steady_state_error", "steady-state error", None),  # unit of the tracked channel
+]
+
+
+def adapting(run: RunData) -> bool | None:
+    """Whether the run's inverse model adapted (the spec's ``controller.adapt``), if it has one."""
+    ctrl = run.spec.get("controller") if isinstance(run.spec.get("controller"), dict) else {}
+    v = ctrl.get("adapt")
+    return None if v is None else bool(v)
+
+
+def run_metrics(run: RunData, window: MetricsWindow) -> list[dict[str, Any]]:
+    """The metric rows of one run (see the module docstring), in the order a reader wants
+    them: an identification run's model error first."""
+    s = run.signals
+    t = s["t"]
+    test = run.test
+    span = window.span(test, t) if len(t) else {"skip_s": window.skip_for(test), "from_s": None, "to_s": None}
+    skip = span["skip_s"]
+    unit = run.tracked_unit
+    track_q = tracking_quantity(run.tracks, unit)
+    rows: list[dict[str, Any]] = []
+
+    def add(metric, val, u, quantity):
+        v = None if val is None or (isinstance(val, float) and not math.isfinite(val)) else val
+        if isinstance(v, (np.floating, np.integer)):
+            v = v.item()
+        rows.append({"run_id": run.run_id, "spec": run.meta.get("name"), "controller": run.label,
+                     "test": test, "metric": metric, "value": v, "unit": u, "quantity": quantity,
+                     "skip_s": skip, "from_s": span["from_s"], "to_s": span["to_s"]})
+
+    if "model_error" in s:
+        mu = run.units.get("model_error", "")
+        q = model_quantity(adapting(run), test == "identification", mu)
+        st = M.error_stats(t, s["model_error"], np.zeros_like(t), skip=skip)
+        for k in ("rms_error", "max_error", "mean_error"):
+            add(f"model_{k}", st[k], mu, q)
+    if run.tracks in s and "reference" in s:
+        summ = M.summary(t, s["reference"], s[run.tracks], skip=skip, steps=(test == "step"),
+                         band=window.band, tail=window.tail)
+        unit_of = {"rms_error": unit, "max_error": unit, "mean_error": unit, "n_samples": "1",
+                   "n_ignored": "1", "duration": "s", "n_steps": "1"}
+        for d in ("heating", "cooling"):
+            for key, _, u in STEP_METRICS:
+                unit_of[f"{d}_{key}"] = u or unit
+        for k, v in summ.items():
+            add(k, v, unit_of.get(k, ""), track_q)
+    if "temperature" in s and "displacement" in s:
+        m = t >= (t[0] + skip if len(t) else 0.0)
+        area = M.hysteresis_loop_area(s["temperature"][m], s["displacement"][m])
+        add("loop_area", area, f"{run.units.get('temperature', 'degC')}*{run.units.get('displacement', 'mm')}",
+            "area of the (temperature, displacement) loop")
+    return rows
+
+
+def value(rows, run_id: str, metric: str) -> Any:
+    """The value of ``metric`` for ``run_id`` among ``rows`` (None if absent)."""
+    for r in rows:
+        if r["run_id"] == run_id and r["metric"] == metric:
+            return r["value"]
+    return None
