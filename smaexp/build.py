@@ -48,11 +48,24 @@ def build_reference(cfg, loaded: LoadedSpec, path: tuple = ("reference",)) -> si
     return cfg.make()
 
 
+def _located(err: SmaexpError, loaded: LoadedSpec, path: tuple) -> SmaexpError:
+    """A component's own parameter check names only its key (``wire.diameter_mm``): place it
+    in the spec (file, line, full key path; a fragment's file for a key from a fragment)."""
+    if err.file is not None or getattr(err, "problems", None):
+        return err
+    from .spec.overrides import parse_key_path
+    try:
+        sub = parse_key_path(err.key) if err.key else ()
+    except SmaexpError:
+        sub = ()
+    return loaded.error(err.message, path + sub)
+
+
 def build_plant(cfg, loaded: LoadedSpec, path: tuple = ("plant",)):
     try:
         return cfg.make(loaded=loaded, path=path)
-    except SmaexpError:
-        raise
+    except SmaexpError as err:
+        raise _located(err, loaded, path) from None
     except ValueError as exc:
         raise loaded.error(str(exc), path) from None
 
@@ -61,8 +74,8 @@ def build_controller(cfg, loaded: LoadedSpec, plant, path: tuple = ("controller"
     make = getattr(cfg, "make_for", None)
     try:
         return make(plant=plant, loaded=loaded, path=path) if make else cfg.make()
-    except SmaexpError:
-        raise
+    except SmaexpError as err:
+        raise _located(err, loaded, path) from None
     except ValueError as exc:
         raise loaded.error(str(exc), path) from None
 

@@ -32,7 +32,7 @@ PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
 def _suite(folder: Path) -> Path:
     p = folder / "suite.yaml"
-    p.write_text(f"name: small\nmetrics:\n  skip_s: {SKIP}\n  band: 0.05\nruns:\n"
+    p.write_text(f"name: small\nmetrics:\n  skip_s: {SKIP}\n  step_skip_s: 0.0\n  band: 0.05\nruns:\n"
                  f"  - {THESIS / 'sine_pi.yaml'}\n  - spec: {THESIS / 'step_pi.yaml'}\n    label: PI\n")
     return p
 

@@ -7,12 +7,15 @@ gets the same number everywhere and every number says its window:
 ==================  ===================================================================
 test kind           default window
 ==================  ===================================================================
-``sinusoid``        from ``t0 + skip_s`` (10 s: the first half period, while a controller
-                    or an adaptive law settles; the thesis's suite scores after 10 s)
-``step``            from ``t0 + step_skip_s`` (0 s: every step of the staircase counts)
-``identification``  from ``t0 + skip_s`` (10 s)
-any other           from ``t0 + skip_s`` (10 s)
+every kind          from ``t0 + 10 s``: the first 10 s are skipped (while a controller or an
+                    adaptive law settles and the wire leaves its cold start); the thesis
+                    suite scores the same way (``experiments/thesis/suite.yaml``)
 ==================  ===================================================================
+
+``MetricsWindow`` keeps two numbers (``skip_s`` for sinusoid, identification and other runs,
+``step_skip_s`` for step runs) so that a suite file or ``smaexp report --skip/--step-skip`` can
+set them apart. A run shorter than its window has no windowed metrics (``None``, said so); its
+whole-run metrics are always there.
 
 Test kinds (:func:`test_kind`): ``identification`` (an ``identify_*`` controller, or a run not
 tracking the displacement), ``sinusoid`` (a sine reference: the thesis's Table 4), ``step``
@@ -54,7 +57,7 @@ class MetricsWindow:
     """
 
     skip_s: float = 10.0
-    step_skip_s: float = 0.0
+    step_skip_s: float = 10.0
     band: float = 0.02
     tail: float = 0.2
 

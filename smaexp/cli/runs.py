@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import sys
 import time
 from pathlib import Path
@@ -72,11 +73,14 @@ def metrics_lines(met: dict) -> list[str]:
         out = [f"metrics  {track}  {where}"]
         if met.get("tracks", "displacement") != "displacement":
             out.append(f"         ({met.get('quantity')})")
+    if "n_steps" in met:
+        out.append(f"         steps in the window: {met['n_steps']}")
     for d in ("heating", "cooling"):
         k = f"{d}_rise_time"
         if met.get(k) is not None:
             out.append(f"         {d} steps: rise time {with_unit(met[k], 's')} (mean), overshoot "
-                       f"{with_unit(met.get(d + '_overshoot_pct'), '%')} (max)")
+                       f"{with_unit(met.get(d + '_overshoot_pct'), '%')} (max), settling time "
+                       f"{with_unit(met.get(d + '_settling_time'), 's')} (mean; n/a: not settled)")
     whole = met.get("whole_run") or {}
     if whole and (met.get("window") or {}).get("skip_s"):
         span = (f" (t = {fmt(whole['from_s'])}-{fmt(whole['to_s'])} s)"
@@ -140,13 +144,28 @@ def register(app: typer.Typer) -> None:
         """Check specs without running them (all problems, one line each).
 
         A suite file (a mapping with `runs:`, as `smaexp report` takes) is checked with every
-        spec it names, each with the suite's overrides."""
+        spec it names, each with the suite's overrides. A fragment (a file a spec includes, e.g.
+        a plant: `{kind: simulated_wire, ...}`) is checked as that section."""
         from ..analysis.report import load_suite
         from ..build import build
         from ..spec import load_spec
         from ..spec.yamlfile import parse_yaml, read_spec_text
 
         bad: list[SmaexpError] = []
+
+        def check_fragment(path: Path, section: str) -> None:
+            from ..spec import loads_spec
+            body = {"reference": "{kind: constant, value: 0}", "plant": "{kind: simulated_wire}",
+                    "controller": "{kind: open_loop_voltage}"}
+            body[section] = "{include: " + json.dumps(str(Path(path).resolve())) + "}"
+            text = "name: fragment\nduration: 1\ndt: 0.01\n" + "".join(f"{k}: {v}\n" for k, v in body.items())
+            try:
+                loaded = loads_spec(text, f"(a spec including {path})", list(set_ or []))
+                loaded.data_root = data
+                build(loaded)
+                typer.echo(f"ok       {path} (a {section} fragment)")
+            except SmaexpError as err:
+                bad.append(err)
 
         def check(path: Path, overrides: list[str], shown: str) -> None:
             try:
@@ -163,6 +182,10 @@ def register(app: typer.Typer) -> None:
             except SmaexpError as err:
                 bad.append(err)
                 continue
+            section = _fragment_section(raw)
+            if section is not None:  # a fragment: checked as that section of a minimal spec
+                check_fragment(s, section)
+                continue
             if isinstance(raw, dict) and "runs" in raw and "duration" not in raw:
                 try:
                     suite = load_suite(s)
@@ -176,6 +199,17 @@ def register(app: typer.Typer) -> None:
                 check(s, list(set_ or []), str(s))
         if bad:
             raise SpecError(problems=[p for e in bad for p in (e.problems if isinstance(e, SpecError) and e.problems else [e])])
+
+
+def _fragment_section(raw) -> str | None:
+    """The section a fragment file is (by its ``kind``), or None for a spec or a suite."""
+    if not isinstance(raw, dict) or "kind" not in raw or "duration" in raw or "runs" in raw:
+        return None
+    from ..spec.describe import kinds
+    for section in ("plant", "controller", "reference"):
+        if any(k.name == raw["kind"] for k in kinds(section)):
+            return section
+    return None
 
 
 def _saved_recordings(loaded, rerun: list[str], run_dir: Path) -> list[Path]:

@@ -7,16 +7,20 @@ from typing import Annotated, Optional
 
 import typer
 
+from .common import RUN_HELP, DataOpt
 
 
 def register(app: typer.Typer) -> None:
     @app.command()
-    def view(run: Annotated[str, typer.Argument(help="run id (or unique prefix/suffix, name) or run folder")],
-             save: Annotated[Optional[Path], typer.Option("--save", help="write a .rrd recording here")] = None,
-             spawn: Annotated[bool, typer.Option("--spawn", help="start a local viewer")] = False,
-             connect: Annotated[Optional[str], typer.Option("--connect", help="send to a viewer at this URL")] = None,
-             data: Annotated[Path, typer.Option("--data", help="data root")] = Path("data")) -> None:
-        """Turn a stored run into a Rerun recording (default: RUN/recording.rrd)."""
+    def view(run: Annotated[str, typer.Argument(help=RUN_HELP, metavar="RUN")],
+             save: Annotated[Optional[Path], typer.Option("--save", metavar="FILE",
+                                                          help="write a .rrd recording here")] = None,
+             spawn: Annotated[bool, typer.Option("--spawn", help="start a local viewer (needs a display)")] = False,
+             connect: Annotated[Optional[str], typer.Option(
+                 "--connect", metavar="URL", help="send to a viewer listening at this URL (or HOST:PORT)")] = None,
+             data: DataOpt = Path("data")) -> None:
+        """Turn a stored run into a Rerun recording (default: RUN/recording.rrd; open it with
+        `rerun FILE`)."""
         from ..run import store, stream
 
         run_dir = store.find_run(data, run)
@@ -34,7 +38,9 @@ def register(app: typer.Typer) -> None:
         table = store.read_signals_table(run_dir)
         channels = _channels(table)
         cols = {name: table.column(name).to_numpy() for name in table.column_names}
-        stream.write_recording(cols, channels, meta, targets)
+        stream.write_recording(cols, channels, meta, targets, option="smaexp view",
+                               save_hint="use --save FILE (open it later with `rerun FILE`)",
+                               connect_hint="--connect URL")
         for t in targets:
             typer.echo(f"recording  {t}")
 

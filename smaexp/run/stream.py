@@ -42,7 +42,7 @@ from ..errors import DataFileError, StreamError
 from ..protocols import Channel
 from .blueprint import (ERROR_PATH, INDEX_COLUMNS, LOOP_PATH, PREDICTION_PATH, WEIGHTS_PATH,
                         default_blueprint, entity_path)
-from .targets import (_OPTION, APPLICATION_ID, DEFAULT_SPAWN_PORT, DEFAULT_URL,  # noqa: F401
+from .targets import (_OPTION, _SAVE_HINT, APPLICATION_ID, DEFAULT_SPAWN_PORT, DEFAULT_URL,  # noqa: F401
                       RECORDING_NAME, Target, _host_port, find_rerun_executable, has_display,
                       is_listening, parse_rerun_targets, preflight)
 
@@ -410,21 +410,24 @@ class RerunSink:
 
 def write_recording(signals: "Mapping[str, np.ndarray] | pd.DataFrame",
                     channels: Sequence[Channel] | None, meta: Mapping[str, object],
-                    targets: Sequence[Target], *, block_rows: int = 100_000) -> None:
+                    targets: Sequence[Target], *, block_rows: int = 100_000,
+                    option: str = _OPTION, save_hint: str = _SAVE_HINT,
+                    connect_hint: str = "connect=URL") -> None:
     """Turn a stored dataset into a recording: same paths, same blueprint as a live run.
 
     ``signals`` holds a ``t`` column (s) and channel columns (a ``step`` column is optional);
     ``channels`` gives roles and units (None: placed by name only). Sent in blocks of
     ``block_rows`` rows. Unlike the live sink this is the command's whole job, so a failure
     raises :class:`~smaexp.errors.StreamError`; a dataset without ``t`` raises
-    :class:`~smaexp.errors.DataFileError`.
+    :class:`~smaexp.errors.DataFileError`. ``option``/``save_hint``: the caller's options, for
+    the messages (see :func:`preflight`).
     """
     columns = {str(k): np.asarray(signals[k]) for k in signals.keys()}
     if "t" not in columns:
         raise DataFileError(f"dataset has no 't' column (time, s); columns: {', '.join(columns) or 'none'}")
     if channels is None:
         channels = [Channel(n, "", "time" if n == "t" else "", "") for n in columns]
-    preflight(targets)
+    preflight(targets, option=option, save_hint=save_hint, connect_hint=connect_hint)
     run_id = str(meta.get("run_id") or meta.get("name") or "recording")
     sink = RerunSink(targets)
     sink.open(run_id, channels, meta)
@@ -433,4 +436,4 @@ def write_recording(signals: "Mapping[str, np.ndarray] | pd.DataFrame",
         sink.write({k: v[k0:k0 + block_rows] for k, v in columns.items()})
     sink.close("completed")
     if sink.problems:
-        raise StreamError("; ".join(sink.problems), key=_OPTION)
+        raise StreamError("; ".join(sink.problems), key=option)

@@ -151,8 +151,12 @@ def is_listening(host: str, port: int, timeout_s: float = 0.5) -> bool:
         return False
 
 
-def preflight(targets: Iterable[Target], *, timeout_s: float = 0.5) -> None:
+def preflight(targets: Iterable[Target], *, timeout_s: float = 0.5, option: str = _OPTION,
+              save_hint: str = _SAVE_HINT, connect_hint: str = "connect=URL") -> None:
     """Check, before the run, what would otherwise fail silently or hang in the SDK.
+
+    ``option`` and ``save_hint`` name the command line's own options in the messages
+    (``smaexp view`` says ``--save FILE``, not ``--rerun save``).
 
     Raises :class:`~smaexp.errors.StreamError` (one line, with a suggestion) when ``spawn`` is
     asked with no display or no ``rerun`` executable, when nothing listens at a ``connect``
@@ -163,18 +167,18 @@ def preflight(targets: Iterable[Target], *, timeout_s: float = 0.5) -> None:
         if t.kind == "save":
             if t.path is not None and t.path.is_dir():
                 raise StreamError(f"save path {t.path} is a directory; expected a .rrd file path",
-                                  key=_OPTION)
+                                  key=option)
         elif t.kind == "spawn":
             if not has_display():
                 raise StreamError("spawn needs a display but neither DISPLAY nor WAYLAND_DISPLAY "
-                                  f"is set; {_SAVE_HINT}, or connect=URL to a viewer elsewhere",
-                                  key=_OPTION)
+                                  f"is set; {save_hint}, or {connect_hint} to a viewer elsewhere",
+                                  key=option)
             if find_rerun_executable() is None:
                 raise StreamError("spawn needs the `rerun` viewer executable, found neither beside "
                                   f"{sys.executable} nor on PATH; install rerun-sdk there or "
-                                  f"{_SAVE_HINT}", key=_OPTION)
+                                  f"{save_hint}", key=option)
         elif t.kind == "connect":
             host, port = _host_port(t.grpc_url)
             if not is_listening(host, port, timeout_s):
                 raise StreamError(f"nothing listens at {host}:{port} ({t.grpc_url}); start a viewer "
-                                  f"there (rerun --port {port}) or {_SAVE_HINT}", key=_OPTION)
+                                  f"there (rerun --port {port}) or {save_hint}", key=option)
