@@ -152,3 +152,34 @@ def test_committed_model_files_hash_without_their_provenance():
         want = hashlib.sha256(json.dumps(core, sort_keys=True, separators=(",", ":")).encode()).hexdigest()
         assert file_digest(f, semantic=True) == "model-sha256:" + want
         assert tmp != f.read_text()
+
+
+def test_validate_checks_a_fragment_as_its_section_and_locates_component_errors(tmp_path, capsys):
+    from smaexp.cli import main
+    good = _w(tmp_path / "rig.yaml", "kind: simulated_wire\nload_g: 300\n")
+    bad = _w(tmp_path / "bad_rig.yaml", "kind: simulated_wire\nload_g: 300\nwire: {diameter_mm: -1}\n")
+    assert main(["validate", str(good)]) == 0
+    assert "a plant fragment" in capsys.readouterr().out
+    assert main(["validate", str(bad)]) == 2
+    # a component's own parameter check, raised when the plant is built, names file and line
+    assert f"{bad}:3: plant.wire.diameter_mm:" in capsys.readouterr().err
+    spec = _w(tmp_path / "s.yaml", HEAD + "plant:\n  kind: simulated_wire\n  wire: {diameter_mm: -1}\n"
+              "controller: {kind: pid_displacement, kp: 4}\n")
+    assert main(["validate", str(spec)]) == 2
+    assert f"{spec}:7: plant.wire.diameter_mm:" in capsys.readouterr().err
+
+
+def test_a_suites_set_paths_are_relative_to_the_suite_file(tmp_path, monkeypatch):
+    from smaexp.analysis.suite import load_suite
+    (tmp_path / "suite" / "models").mkdir(parents=True)
+    shutil.copy(MODEL, tmp_path / "suite" / "models" / "m.json")
+    spec = _w(tmp_path / "specs" / "k.yaml", HEAD + "plant: {kind: simulated_wire}\n"
+              "controller: {kind: inverse_kp, adapt: false}\n")
+    suite = _w(tmp_path / "suite" / "suite.yaml",
+               "runs:\n  - {spec: ../specs/k.yaml, set: [controller.model_file=models/m.json]}\n")
+    (tmp_path / "elsewhere").mkdir()
+    monkeypatch.chdir(tmp_path / "elsewhere")
+    entry = load_suite(suite).entries[0]
+    ls = load_spec(entry.spec, list(entry.overrides))
+    assert ls.resolve(ls.spec.controller.model_file).resolve() == (tmp_path / "suite" / "models" / "m.json").resolve()
+    assert spec.exists()

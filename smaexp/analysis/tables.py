@@ -79,9 +79,20 @@ class Context:
         return {}
 
 
+def _tell_apart(lab: str, got: list[RunData]) -> list[str]:
+    """Column names for runs sharing a label: the label with each run's name (the spec's
+    ``name:``) when those differ, else with the run id's tail."""
+    if len(got) == 1:
+        return [lab]
+    names = [str(r.meta.get("name") or "") for r in got]
+    if all(names) and len(set(names)) == len(names):
+        return [f"{lab} ({n})" for n in names]
+    return [f"{lab} ({r.run_id[-6:]})" for r in got]
+
+
 def columns(runs: Sequence[RunData], thesis: bool = True) -> list[tuple[str, RunData | None]]:
     """Columns for a table: the thesis's three (filled if a run has that label; only with
-    ``thesis``), then the other labels; duplicate labels get the run id's tail."""
+    ``thesis``), then the other labels; runs sharing a label are told apart by name or id."""
     out: list[tuple[str, RunData | None]] = []
     by_label: dict[str, list[RunData]] = {}
     for r in runs:
@@ -90,11 +101,9 @@ def columns(runs: Sequence[RunData], thesis: bool = True) -> list[tuple[str, Run
         got = by_label.pop(lab, [])
         if not got:
             out.append((lab, None))
-        for r in got:
-            out.append((lab if len(got) == 1 else f"{lab} ({r.run_id[-6:]})", r))
+        out += list(zip(_tell_apart(lab, got), got))
     for lab, got in by_label.items():
-        for r in got:
-            out.append((lab if len(got) == 1 else f"{lab} ({r.run_id[-6:]})", r))
+        out += list(zip(_tell_apart(lab, got), got))
     return out
 
 

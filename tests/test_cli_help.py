@@ -1,0 +1,81 @@
+"""What a new user reads first: help texts that say what is used, flags without a value type,
+errors that name the command's own options, run summaries that say their window."""
+
+from __future__ import annotations
+
+import re
+
+import pytest
+
+from smaexp.analysis.windows import DEFAULT_WINDOW
+from smaexp.cli import app, main
+from smaexp.cli.common import use_tidy_help
+
+
+def _help(capsys, *cmd) -> str:
+    assert main([*cmd, "--help"]) == 0
+    return capsys.readouterr().out
+
+
+def _commands():
+    use_tidy_help(app)
+    return [c.name or c.callback.__name__.rstrip("_") for c in app.registered_commands]
+
+
+@pytest.mark.parametrize("cmd", ["run", "runs", "show", "view", "report", "validate", "kinds", "fit", "import"])
+def test_flags_show_no_bool_type_and_every_option_has_help(capsys, cmd):
+    out = _help(capsys, cmd)
+    assert "<bool>" not in out
+    assert "{spec}" not in out and "{run}" not in out  # arguments in capitals
+    # every option line has a description (typer leaves the help column empty otherwise)
+    for m in re.finditer(r"│ (--[a-z-]+)\s+(?:-\w\s+)?(\S*)\s{2,}(.*?)\s*│", out):
+        assert m.group(3).strip(), f"{cmd} {m.group(1)} has no help text"
+
+
+def test_root_help_has_no_bool(capsys):
+    assert main(["--help"]) == 0
+    out = capsys.readouterr().out
+    assert "<bool>" not in out and "kinds" in out
+
+
+def test_show_json_help_says_what_it_prints(capsys):
+    out = _help(capsys, "show")
+    assert re.search(r"--json\s+print meta.json", out)
+
+
+def test_report_skip_help_states_the_default_actually_used(capsys):
+    out = " ".join(_help(capsys, "report").split())
+    out = out.replace("│", " ")
+    out = " ".join(out.split())
+    assert f"else {DEFAULT_WINDOW.skip_s:g};" in out and f"else {DEFAULT_WINDOW.step_skip_s:g})" in out
+    assert "else 20" not in out
+
+
+def test_view_errors_name_views_own_options(tmp_path, small_spec, capsys, monkeypatch):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    data = tmp_path / "data"
+    assert main(["run", str(small_spec), "--data", str(data), "-q"]) == 0
+    capsys.readouterr()
+    assert main(["view", "small", "--data", str(data), "--spawn"]) == 2
+    err = capsys.readouterr().err
+    assert "--save FILE" in err and "--rerun" not in err and "connect=URL" not in err
+
+
+def test_rerun_save_prints_the_recordings_path(tmp_path, small_spec, capsys):
+    data = tmp_path / "data"
+    assert main(["run", str(small_spec), "--data", str(data), "-q", "--rerun", "save"]) == 0
+    out = capsys.readouterr().out
+    m = re.search(r"^recording (\S+)$", out, re.M)
+    assert m and m.group(1).endswith("recording.rrd")
+    from pathlib import Path
+    assert Path(m.group(1)).is_file()
+
+
+def test_run_summary_says_its_window_and_the_whole_runs(tmp_path, small_spec, capsys):
+    data = tmp_path / "data"
+    assert main(["run", str(small_spec), "--data", str(data), "-q", "--set", "duration=12"]) == 0
+    out = capsys.readouterr().out
+    line = next(x for x in out.splitlines() if x.startswith("metrics"))
+    assert re.search(r"rms_error [\d.]+ mm, max_error [\d.]+ mm\s+over t = 10-12 s \(sinusoid window: first 10 s skipped\)", line)
+    assert re.search(r"whole run \(t = 0-12 s\): rms_error [\d.]+ mm", out)
