@@ -71,7 +71,10 @@ def concat(blocks):
 
 def read_rrd(path: Path):
     """{entity path: {"time": ns int64, "step": int64, "values": ...}} of temporal data, and the
-    static record batches by entity path."""
+    static record batches by entity path. A grouped entity (``/tracking``, whose instances are
+    the channels ``reference`` and ``displacement``: the recording's ``channels`` property says
+    which) is also listed under each channel's own path (``/tracking/reference``), with that
+    instance's values, so that every channel can be checked by its path."""
     temporal: dict[str, dict[str, list]] = {}
     static: dict[str, list] = {}
     with warnings.catch_warnings():
@@ -94,7 +97,25 @@ def read_rrd(path: Path):
         order = np.argsort(time_ns, kind="stable")
         out[p] = {"time": time_ns[order], "step": np.concatenate(d["step"])[order],
                   "chunks": d["values"], "component": d["component"], "order": order}
+    props = static.get("/__properties/channels")
+    if props:
+        rb = props[0]
+        for name, path, ent, inst in zip(*(rb.column(c).to_pylist()[0] for c in ("name", "path", "entity", "instance"))):
+            src = out.get("/" + ent)
+            if src is None or "/" + path == "/" + ent:
+                continue
+            chunks = [_instance(c, inst) for c in src["chunks"]]
+            out["/" + path] = {**src, "chunks": chunks, "entity": "/" + ent, "instance": inst}
     return out, static
+
+
+def _instance(col, i: int):
+    """Instance ``i`` of a list column of scalars, as a list column of one value per row."""
+    import pyarrow as pa
+    flat = col.flatten().to_numpy(zero_copy_only=False)
+    k = len(col[0]) if len(col) else 1
+    vals = flat.reshape(-1, k)[:, i]
+    return pa.ListArray.from_arrays(pa.array(np.arange(len(vals) + 1, dtype=np.int32)), pa.array(vals))
 
 
 def scalars(entry) -> np.ndarray:
@@ -209,8 +230,10 @@ def test_saved_recording_holds_every_sample_bit_identical(tmp_path):
     np.testing.assert_array_equal(np.array(tensor["buffer"]).reshape(10, 10), np.triu(w))
     assert scalars(rrd["/model/prediction"]).tolist() == [42.0]
     # static styling, meta properties, blueprint
-    names = static["/tracking/displacement"][0].column("SeriesLines:names").to_pylist()
-    assert names == [["displacement (mm)"]]
+    # one entity per group: its instances are the group's channels, named with their units
+    names = static["/tracking"][0].column("SeriesLines:names").to_pylist()
+    assert names == [["reference (mm)", "displacement (mm)"]]
+    assert rrd["/tracking/displacement"]["entity"] == "/tracking"
     run = static["/__properties/run"][0]
     assert run.column("run_id").to_pylist() == [["run-1"]]
     assert run.column("spec.plant.kind").to_pylist() == [["sma"]]
@@ -478,3 +501,24 @@ def test_entity_paths_by_name_then_role():
 def test_blueprint_builds_for_any_channel_set():
     assert default_blueprint([]) is not None
     assert default_blueprint(CHANNELS) is not None
+
+
+def test_timelines_are_stored_once_per_group_not_once_per_channel(tmp_path):
+    """What made a recording 4x its Parquet dataset: Rerun stores a chunk's timelines once per
+    entity, so one entity per channel stored `time` and `step` once for every channel. Grouped
+    channels share one entity; the file's size is bounded by the values plus one pair of
+    timelines per entity (8 bytes a float, 16 per timeline pair and row)."""
+    from smaexp.run.stream import group_layout
+    n = 20000
+    blocks = make_blocks(20, n // 20)
+    path = tmp_path / "g.rrd"
+    write_recording(concat(blocks), CHANNELS, {"run_id": "g"}, [Target("save", path=path)])
+    rrd, _ = read_rrd(path)
+    layout = group_layout([c for c in CHANNELS if c.name != "t"])
+    scalar_entities = {p for p, d in rrd.items() if "entity" not in d and d["component"] == "Scalars:scalars"
+                       and p not in ("/error/tracking", "/model/prediction")}
+    assert scalar_entities == {"/" + e for e in layout}
+    assert len(layout) < len(CHANNELS) - 1  # some channels do share an entity
+    n_values = len(CHANNELS) - 1 + 1  # every channel and the tracking error
+    bound = n * (8 * n_values + 16 * (len(layout) + 1))
+    assert path.stat().st_size < 1.1 * bound + 200_000  # + the blueprint, meta and the loop points

@@ -18,7 +18,9 @@ Entity paths are grouped by meaning, not by the component that produced a channe
 =========================  ==========================================================
 
 Extend :data:`CHANNEL_PATHS` (by channel name) or :data:`ROLE_GROUPS` (by channel role) to
-place new channels; :func:`entity_path` is the only lookup.
+place new channels; :func:`entity_path` is the only lookup. The paths name channels; in a
+recording the channels of one group (the part before the last ``/``) are the instances of one
+entity (``tracking``), see :func:`smaexp.run.stream.group_layout`.
 """
 
 from __future__ import annotations

@@ -11,7 +11,13 @@ columns (never one ``log`` per sample) on two timelines, ``time`` (a duration, n
 
 A block's scalar channels go in one Arrow record batch (``send_record_batch``; one chunk per
 entity, tagged exactly as ``send_columns`` + ``rr.Scalars`` would tag them, about 3x cheaper
-than one ``send_columns`` per channel). The file and the live viewers get separate recording
+than one ``send_columns`` per channel). The channels of one group (``tracking/reference`` and
+``tracking/displacement``: the part of :func:`~smaexp.run.blueprint.entity_path` before the last
+``/``) are the instances of one entity (``tracking``, a two-instance ``Scalars``, the series
+named by ``SeriesLines``), because Rerun stores a chunk's timelines once per entity: with one
+entity per channel both timelines were stored once for every channel, two thirds of a
+recording (18 of 23 MB for 60 s at 1 kHz). The ``channels`` property lists each channel's
+entity and instance. The file and the live viewers get separate recording
 streams with the same recording id, so a viewer that goes away never costs the saved recording. The sink only displays: an exception in
 ``write``/``close`` (viewer gone, disk full) is caught, that stream stops and the failure is
 appended to ``problems`` (for meta.json); the run goes on. What can be known before the run is
@@ -83,6 +89,33 @@ def _ns(t_s: np.ndarray) -> np.ndarray:
     return np.round(np.asarray(t_s, dtype=np.float64) * 1e9).astype(np.int64).astype("timedelta64[ns]")
 
 
+def group_layout(channels: Sequence[Channel]) -> dict[str, list[str]]:
+    """Entity -> the channels that are its instances: channels whose
+    :func:`~smaexp.run.blueprint.entity_path` share a group (``tracking/reference``,
+    ``tracking/displacement`` -> ``tracking``) are one entity; a channel alone in its group
+    keeps its own path as the entity."""
+    groups: dict[str, list[str]] = {}
+    for c in channels:
+        groups.setdefault(entity_path(c.name, c.role).rpartition("/")[0], []).append(c.name)
+    out: dict[str, list[str]] = {}
+    for g, names in groups.items():
+        if len(names) == 1 or not g:
+            for n in names:
+                out[entity_path(n, next(c.role for c in channels if c.name == n))] = [n]
+        else:
+            out[g] = names
+    return out
+
+
+def _scalar_column(a: np.ndarray) -> pa.Array:
+    """A ``Scalars`` column: one float per row, or (n x k) as a list of k floats per row."""
+    if a.ndim == 1:
+        return pa.array(a)
+    n, k = a.shape
+    return pa.ListArray.from_arrays(pa.array(np.arange(0, n * k + 1, k, dtype=np.int32)),
+                                    pa.array(np.ascontiguousarray(a).ravel()))
+
+
 class _Stream:
     """One recording stream and the live ports it depends on."""
 
@@ -130,6 +163,8 @@ class RerunSink:
         self._schemas: dict[tuple[str, ...], pa.Schema] = {}
         self._units: dict[str, str] = {}
         self._styled: set[str] = set()
+        #: entity -> the channels that are its instances, in order (fixed once sent)
+        self._layout: dict[str, list[str]] = {}
         self._rows = 0
         self._t_last = 0.0
         self._loop_bucket: int | None = None
@@ -144,6 +179,7 @@ class RerunSink:
         self._roles = {c.name: c.role for c in channels}
         self._units = {c.name: c.unit for c in channels if c.unit}
         self._styled = set()
+        self._layout = group_layout([c for c in channels if c.name not in INDEX_COLUMNS])
         self._rows, self._loop_bucket, self._model_ok = 0, None, True
         blueprint = default_blueprint(channels)
         saves = [t for t in self.targets if t.kind == "save"]
@@ -170,7 +206,7 @@ class RerunSink:
                 self._problem(f"cannot reach the live viewer ({', '.join(map(str, lives))}): {exc}")
         for s in list(self._streams):
             self._guard(s, lambda rec: self._send_static(rec, run_id, channels, meta))
-        self._style(name for name in self._roles if name not in INDEX_COLUMNS)
+        self._style()
         self._last_probe = time.monotonic()
         self._flush(force=True)
 
@@ -254,26 +290,29 @@ class RerunSink:
         rec.send_property("run", rr.AnyValues(**{"run_id": run_id, **_flat_meta(meta)}))
         listed = [c for c in channels if c.name not in INDEX_COLUMNS]
         if listed:
+            where = {n: (ent, i) for ent, names in self._layout.items() for i, n in enumerate(names)}
             rec.send_property("channels", rr.AnyValues(
                 name=[c.name for c in listed], unit=[c.unit for c in listed],
-                role=[c.role for c in listed], path=[entity_path(c.name, c.role) for c in listed]))
+                role=[c.role for c in listed], path=[entity_path(c.name, c.role) for c in listed],
+                entity=[where[c.name][0] for c in listed], instance=[where[c.name][1] for c in listed]))
         rec.log("run/meta", rr.TextDocument(_meta_markdown(run_id, channels, meta),
                                             media_type=rr.MediaType.MARKDOWN), static=True)
         rec.log(ERROR_PATH, rr.SeriesLines(names="reference - displacement"), static=True)
         rec.log(PREDICTION_PATH, rr.SeriesLines(names="prediction"), static=True)
         rec.log(LOOP_PATH, rr.Points2D.from_fields(radii=[-2.0]), static=True)
 
-    def _style(self, names: Iterable[str]) -> None:
-        """Static ``SeriesLines`` for channels not styled yet (the series name carries the unit)."""
-        fresh = [n for n in names if n not in self._styled and n not in INDEX_COLUMNS]
+    def _style(self) -> None:
+        """Static ``SeriesLines`` for entities not styled yet: one series name per instance,
+        with its unit."""
+        fresh = [e for e in self._layout if e not in self._styled]
         if not fresh:
             return
         self._styled.update(fresh)
 
         def send(rec: rr.RecordingStream) -> None:
-            for n in fresh:
-                label = f"{n} ({self._units[n]})" if n in self._units else n
-                rec.log(self._path(n), rr.SeriesLines(names=label), static=True)
+            for e in fresh:
+                labels = [f"{n} ({self._units[n]})" if n in self._units else n for n in self._layout[e]]
+                rec.log(e, rr.SeriesLines(names=labels), static=True)
 
         for s in list(self._streams):
             self._guard(s, send)
@@ -304,16 +343,26 @@ class RerunSink:
             raise ValueError(f"column 'step' has shape {step.shape}, expected ({n},)")
         if n == 0:
             return []
-        self._style(values)
+        placed = {m for members in self._layout.values() for m in members}
+        for name in values:  # a channel the open() did not announce: an entity of its own
+            if name not in placed:
+                self._layout[self._path(name)] = [name]
+        self._style()
         t_ns = _ns(t)
-        series = {self._path(name): a for name, a in values.items()}
+        series: dict[str, np.ndarray] = {}
+        for ent, members in self._layout.items():
+            cols = [values.get(m) for m in members]
+            if all(c is None for c in cols):
+                continue
+            cols = [np.full(n, np.nan) if c is None else c for c in cols]
+            series[ent] = cols[0] if len(cols) == 1 else np.column_stack(cols)
         if "reference" in values and "displacement" in values:
             series[ERROR_PATH] = values["reference"] - values["displacement"]
         out: list[Any] = []
         if series:
             out.append(pa.RecordBatch.from_arrays(
-                [pa.array(t_ns), pa.array(step), *(pa.array(a) for a in series.values())],
-                schema=self._schema(tuple(series))))
+                [pa.array(t_ns), pa.array(step), *(_scalar_column(a) for a in series.values())],
+                schema=self._schema(tuple((p, a.ndim) for p, a in series.items()))))
         if "temperature" in values and "displacement" in values:
             keep = self._loop_keep(t)
             if keep.any():
@@ -325,18 +374,20 @@ class RerunSink:
         self._t_last = float(t[-1])
         return out
 
-    def _schema(self, paths: tuple[str, ...]) -> pa.Schema:
+    def _schema(self, paths: tuple[tuple[str, int], ...]) -> pa.Schema:
         """Arrow schema of a block: the two timelines, then one ``Scalars:scalars`` column per
-        entity path, tagged as ``send_columns`` would tag it (cached per set of paths)."""
+        entity path (a float per row, or a list of one per instance), tagged as ``send_columns``
+        would tag it (cached per set of paths)."""
         schema = self._schemas.get(paths)
         if schema is None:
             schema = pa.schema([pa.field("time", pa.duration("ns")), pa.field("step", pa.int64())]
-                               + [pa.field(f"/{p}:Scalars:scalars", pa.float64(), metadata={
+                               + [pa.field(f"/{p}:Scalars:scalars", pa.float64() if nd == 1 else
+                                           pa.list_(pa.float64()), metadata={
                                    "rerun:entity_path": f"/{p}", "rerun:kind": "data",
                                    "rerun:archetype": "rerun.archetypes.Scalars",
                                    "rerun:component": "Scalars:scalars",
                                    "rerun:component_type": "rerun.components.Scalar"})
-                                  for p in paths])
+                                  for p, nd in paths])
             self._schemas[paths] = schema
         return schema
 
