@@ -3,7 +3,7 @@
 Target: about 1-2 us per ``step`` so that a run with the plant stays >= 100x real time.
 Prints the median over repeats of the per-step cost in microseconds, for the bare law
 (``PID.update``), the controllers' ``step`` (dict in, dict out) in both actuation modes, and
-the open-loop controller. Run: ``/work/venv/bin/python benchmarks/bench_pid.py``.
+the open-loop controller. Run: ``.venv/bin/python benchmarks/bench_pid.py``.
 """
 
 from __future__ import annotations

@@ -11,7 +11,7 @@ of the per-step cost in microseconds for
 - ``pid loop``: ``DisplacementPID`` + plant tracking a 0.05 Hz sinusoid, as the runner loop does
   (controller step, plant step), with the real-time factor 1 ms / cost.
 
-Run: ``/work/venv/bin/python benchmarks/bench_plant.py``.
+Run: ``.venv/bin/python benchmarks/bench_plant.py``.
 """
 
 from __future__ import annotations

@@ -4,7 +4,7 @@ runs in its child), and ``write_recording`` of a 1-million-sample dataset (targe
 The end-to-end comparison of ``smaexp run`` with and without ``--rerun save`` is
 ``benchmarks/bench_run_stream.py``.
 
-Run: ``/work/venv/bin/python benchmarks/bench_stream.py [--repeats N]``. Prints medians over
+Run: ``.venv/bin/python benchmarks/bench_stream.py [--repeats N]``. Prints medians over
 the repeats (the machine is shared, so single numbers are noisy).
 """
 

@@ -9,13 +9,13 @@ experiments/thesis/README.md (the tuning log).
 
 Usage (from the repository root)::
 
-    /work/venv/bin/python benchmarks/tune_suite.py pi              # PI grid, both references
-    /work/venv/bin/python benchmarks/tune_suite.py kp              # inverse KP grid
-    /work/venv/bin/python benchmarks/tune_suite.py glomap          # inverse GLO-MAP grid
-    /work/venv/bin/python benchmarks/tune_suite.py identify        # re-run the identification
+    .venv/bin/python benchmarks/tune_suite.py pi              # PI grid, both references
+    .venv/bin/python benchmarks/tune_suite.py kp              # inverse KP grid
+    .venv/bin/python benchmarks/tune_suite.py glomap          # inverse GLO-MAP grid
+    .venv/bin/python benchmarks/tune_suite.py identify        # re-run the identification
                                                                    # specs, refresh models/
-    /work/venv/bin/python benchmarks/tune_suite.py score           # score the specs as they are
-    /work/venv/bin/python benchmarks/tune_suite.py bench           # per-step cost (us), medians
+    .venv/bin/python benchmarks/tune_suite.py score           # score the specs as they are
+    .venv/bin/python benchmarks/tune_suite.py bench           # per-step cost (us), medians
 
 Grids run in parallel over ``--jobs`` processes (default 2, the machine's cores).
 """

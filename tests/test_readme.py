@@ -75,10 +75,32 @@ def test_skip_markers_are_strict():
 def test_readme_has_no_machine_paths_and_its_links_exist():
     text = README.read_text()
     assert not re.search(r"(/work/|/home/|/root/|/tmp/|/Users/)", text), "a path of this machine"
-    for target in re.findall(r"\]\(([^)#\s]+)\)", text):
-        if re.match(r"https?://", target):
+    for md in [README] + sorted(REPO.glob("docs/*.md")) + sorted(REPO.glob("experiments/**/*.md")):
+        for target in re.findall(r"\]\(([^)#\s]+)\)", md.read_text()):
+            if re.match(r"https?://", target):
+                continue
+            assert (md.parent / target).exists(), f"{md.relative_to(REPO)} links to {target}, which the repository does not have"
+
+
+def _tracked() -> list[str]:
+    try:
+        return subprocess.run(["git", "-C", str(REPO), "ls-files", "-z"], capture_output=True,
+                              check=True).stdout.decode().split("\0")
+    except (OSError, subprocess.CalledProcessError):
+        pytest.skip("not a git checkout")
+
+
+def test_no_file_of_the_repository_names_a_path_of_this_machine():
+    """Commands a user can copy as they are: `.venv/bin/python ...`, never an absolute path of
+    the machine the project was built on (docs, benchmarks, specs, code; tests may use /proc)."""
+    bad = []
+    for f in _tracked():
+        if not f or f.startswith("tests/") or not (REPO / f).is_file() or f.endswith((".png", ".json", ".parquet")):
             continue
-        assert (REPO / target).exists(), f"README links to {target}, which the repository does not have"
+        for n, line in enumerate((REPO / f).read_text(errors="replace").splitlines(), 1):
+            if re.search(r"(?<![\w.])/(work|root|home|Users)/", line):
+                bad.append(f"{f}:{n}: {line.strip()}")
+    assert not bad, "\n".join(bad)
 
 
 def _copy_repo(dst: Path) -> None:
