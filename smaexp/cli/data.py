@@ -56,7 +56,7 @@ def register(app: typer.Typer) -> None:
 
     @app.command()
     def fit(source: Annotated[str, typer.Argument(metavar="RUN_OR_FILE",
-                                                  help="run id (or unique prefix/suffix), run folder, or data file")],
+                                                  help="a run (id, unique prefix/suffix, folder, or name: NAME = its newest completed run, NAME@STATUS, NAME~N) or a data file")],
             model: Annotated[str, typer.Option("--model", help="kp | glomap")],
             input_: Annotated[str, typer.Option("--input", help="input column (e.g. displacement)")],
             output: Annotated[str, typer.Option("--output", help="output column (e.g. temperature)")],
@@ -66,7 +66,7 @@ def register(app: typer.Typer) -> None:
             online: Annotated[bool, typer.Option("--online", help="run the adaptive law over the recording "
                                                                   "instead of least squares")] = False,
             validate: Annotated[Optional[list[str]], typer.Option(
-                "--validate", help="another run or data file to report the error on (repeatable)")] = None,
+                "--validate", help="another run (as RUN_OR_FILE) or data file to report the error on (repeatable)")] = None,
             out: Annotated[Optional[Path], typer.Option(
                 "-o", "--out", help="model file (default: RUN/models/<kind>-<in>-to-<out>-<method>.json)")] = None,
             data: DataOpt = Path("data"),

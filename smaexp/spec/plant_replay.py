@@ -4,7 +4,7 @@ Example::
 
     plant:
       kind: replay
-      run: 20240101-120000-hot-wire-1a2b3c   # run id, unique prefix/suffix, or run folder
+      run: 20240101-120000-hot-wire-1a2b3c   # run id, prefix/suffix, folder, or name (hot-wire~1)
       data: /lab/data                         # optional: data root that holds runs/
       resample: exact                         # exact | linear | hold (required)
 
@@ -41,7 +41,8 @@ class ReplayPlantSection(Section):
     """A stored run (``run:``) or a recording file (``file:``) replayed at the spec's ``dt``."""
 
     kind: Literal["replay"]
-    run: str | None = Field(None, description="run id, unique prefix/suffix, or run folder path")
+    run: str | None = Field(None, description="a stored run: id, unique prefix/suffix, run folder, or "
+                            "name (NAME = its newest completed run, NAME@STATUS, NAME~N)")
     file: str | None = Field(None, description="CSV/Parquet/.mat recording, relative to the spec's folder")
     data: Optional[str] = Field(None, description="data root holding runs/ (for run:); null = the "
                                 "run's own data root (`smaexp run --data`)")
