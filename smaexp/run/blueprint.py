@@ -67,6 +67,24 @@ def entity_path(name: str, role: str | None = None) -> str:
     return f"{group}/{name}"
 
 
+def group_layout(channels: Sequence[Channel]) -> dict[str, list[str]]:
+    """Entity -> the channels that are its instances: channels whose
+    :func:`~smaexp.run.blueprint.entity_path` share a group (``tracking/reference``,
+    ``tracking/displacement`` -> ``tracking``) are one entity; a channel alone in its group
+    keeps its own path as the entity."""
+    groups: dict[str, list[str]] = {}
+    for c in channels:
+        groups.setdefault(entity_path(c.name, c.role).rpartition("/")[0], []).append(c.name)
+    out: dict[str, list[str]] = {}
+    for g, names in groups.items():
+        if len(names) == 1 or not g:
+            for n in names:
+                out[entity_path(n, next(c.role for c in channels if c.name == n))] = [n]
+        else:
+            out[g] = names
+    return out
+
+
 def _view_groups(channels: Sequence[Channel]) -> set[str]:
     return {entity_path(c.name, c.role).split("/", 1)[0] for c in channels if c.name not in INDEX_COLUMNS}
 

@@ -46,8 +46,8 @@ import rerun as rr
 
 from ..errors import DataFileError, StreamError
 from ..protocols import Channel
-from .blueprint import (ERROR_PATH, INDEX_COLUMNS, LOOP_PATH, PREDICTION_PATH, WEIGHTS_PATH,
-                        default_blueprint, entity_path)
+from .blueprint import (ERROR_PATH, INDEX_COLUMNS, LOOP_PATH, PREDICTION_PATH, WEIGHTS_PATH,  # noqa: F401
+                        default_blueprint, entity_path, group_layout)
 from .targets import (_OPTION, _SAVE_HINT, APPLICATION_ID, DEFAULT_SPAWN_PORT, DEFAULT_URL,  # noqa: F401
                       RECORDING_NAME, Target, _host_port, find_rerun_executable, has_display,
                       is_listening, parse_rerun_targets, preflight)
@@ -87,24 +87,6 @@ def _meta_markdown(run_id: str, channels: Sequence[Channel], meta: Mapping[str, 
 def _ns(t_s: np.ndarray) -> np.ndarray:
     """Seconds to ``timedelta64[ns]``, rounded (a float duration column would truncate)."""
     return np.round(np.asarray(t_s, dtype=np.float64) * 1e9).astype(np.int64).astype("timedelta64[ns]")
-
-
-def group_layout(channels: Sequence[Channel]) -> dict[str, list[str]]:
-    """Entity -> the channels that are its instances: channels whose
-    :func:`~smaexp.run.blueprint.entity_path` share a group (``tracking/reference``,
-    ``tracking/displacement`` -> ``tracking``) are one entity; a channel alone in its group
-    keeps its own path as the entity."""
-    groups: dict[str, list[str]] = {}
-    for c in channels:
-        groups.setdefault(entity_path(c.name, c.role).rpartition("/")[0], []).append(c.name)
-    out: dict[str, list[str]] = {}
-    for g, names in groups.items():
-        if len(names) == 1 or not g:
-            for n in names:
-                out[entity_path(n, next(c.role for c in channels if c.name == n))] = [n]
-        else:
-            out[g] = names
-    return out
 
 
 def _scalar_column(a: np.ndarray) -> pa.Array:
