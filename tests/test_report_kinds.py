@@ -5,7 +5,6 @@ key figures sit beside the tables they illustrate."""
 from __future__ import annotations
 
 import json
-import re
 from pathlib import Path
 
 import numpy as np
@@ -13,6 +12,7 @@ import pyarrow.parquet as pq
 import pytest
 
 from smaexp.cli import main
+from test_report import _md_tables
 
 SPEC = """\
 name: {name}
@@ -39,20 +39,6 @@ def own(tmp_path_factory):
         assert main(["run", str(p), "--data", str(data), "-q"]) == 0
         specs.append(p)
     return base, data
-
-
-def _md_tables(text):
-    out, title, rows = {}, None, []
-    for line in text.splitlines() + [""]:
-        if line.startswith("## "):
-            title, rows = line[3:].strip(), []
-        elif line.startswith("|") and title:
-            if not re.fullmatch(r"\|(---\|)+", line):
-                rows.append([c.strip() for c in line.strip("|").split(" | ")])
-        elif rows and title:
-            out[title] = rows
-            title, rows = None, []
-    return out
 
 
 def test_any_test_kind_gets_a_table_grouped_by_label(own, capsys):

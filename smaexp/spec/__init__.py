@@ -76,7 +76,7 @@ class LoadedSpec:
     def resolved_yaml(self) -> str:
         """:meth:`resolved_body` under a comment naming the spec file and the overrides: what is
         stored beside the run."""
-        head = f"# resolved from {self.filename}"
+        head = f"# resolved from {self.filename}; relative paths below are relative to its folder"
         if self.fragments:
             head += "\n# includes: " + " ".join(str(f) for f in self.fragments)
         if self.overrides:
