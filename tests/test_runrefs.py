@@ -169,3 +169,28 @@ def test_runs_filter_errors_are_one_line(tmp_path, capsys):
     assert main(["runs", "--data", str(root), "--since", "last tuesday"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 3 and all(e.startswith("error: --") for e in err)
+
+
+def test_an_identification_runs_quantity_is_its_models_error(tmp_path, capsys):
+    """meta.json, the run summary and `smaexp runs` carry the model's error (the a-priori
+    error while identifying) as the run's quantity, with its window; the temperature loop's
+    tracking error stays under its own, labelled, name."""
+    import numpy as np
+    repo = Path(__file__).resolve().parents[1]
+    data = tmp_path / "data"
+    assert main(["run", str(repo / "experiments" / "thesis" / "ident_kp.yaml"), "--data", str(data), "-q",
+                 "--set", "duration=14", "--set", "dt=0.002"]) == 0
+    out = capsys.readouterr().out
+    meta = store.list_runs(data)[-1]
+    met = meta["metrics"]
+    df = store.load_signals(Path(meta["path"]))
+    t, e = df["t"].to_numpy(), df["model_error"].to_numpy()
+    m = (t >= t[0] + 10.0) & np.isfinite(e)
+    assert met["headline"] == "model_rms_error"
+    assert met["model_rms_error"] == pytest.approx(np.sqrt(np.mean(e[m] ** 2)), rel=1e-12)
+    assert met["model_quantity"].startswith("a-priori model error while identifying")
+    assert met["quantity"].startswith("temperature loop error")
+    assert f"model_rms_error {met['model_rms_error']:.4g} degC" in out and "identification window" in out
+    assert main(["runs", "--data", str(data)]) == 0
+    row = capsys.readouterr().out.splitlines()[1]
+    assert f"{met['model_rms_error']:.4g} degC" in row and "model" in row
