@@ -104,7 +104,7 @@ def test_the_cli_prints_the_pick_on_stderr_and_uses_the_grammar(catalog, capsys)
 def test_replay_plant_names_runs_with_the_same_grammar(tmp_path, small_spec, capsys):
     data = tmp_path / "data"
     assert main(["run", str(small_spec), "--data", str(data), "-q"]) == 0
-    first = store.list_runs(data)[-1]["run_id"]
+    (first,) = [m["run_id"] for m in store.list_runs(data)]
     assert main(["run", str(small_spec), "--data", str(data), "-q", "--set", "duration=1"]) == 0
     capsys.readouterr()
     spec = tmp_path / "replay.yaml"
@@ -113,8 +113,8 @@ def test_replay_plant_names_runs_with_the_same_grammar(tmp_path, small_spec, cap
                     "controller: {kind: open_loop_voltage}\n")
     assert main(["run", str(spec), "--data", str(data), "-q"]) == 0
     assert f"small~1: using {first}" in capsys.readouterr().err
-    meta = store.list_runs(data)[-1]
-    assert any(first in str(v) for v in (meta.get("inputs") or {}).values())  # what was replayed
+    meta = next(m for m in store.list_runs(data) if m["name"] == "rp")
+    assert meta["inputs"] == {"replay run small~1": f"run:{first}"}  # what was replayed
 
 
 # ------------------------------------------------------------------------------ smaexp runs
@@ -181,7 +181,7 @@ def test_an_identification_runs_quantity_is_its_models_error(tmp_path, capsys):
     assert main(["run", str(repo / "experiments" / "thesis" / "ident_kp.yaml"), "--data", str(data), "-q",
                  "--set", "duration=14", "--set", "dt=0.002"]) == 0
     out = capsys.readouterr().out
-    meta = store.list_runs(data)[-1]
+    (meta,) = store.list_runs(data)
     met = meta["metrics"]
     df = store.load_signals(Path(meta["path"]))
     t, e = df["t"].to_numpy(), df["model_error"].to_numpy()
