@@ -321,6 +321,8 @@ def list_runs(data_root: str | os.PathLike) -> list[dict[str, Any]]:
         meta["status"] = effective_status(meta)
         meta["path"] = str(d)
         out.append(meta)
+    # folder names sort by the second a run started; within a second, the meta's start time
+    out.sort(key=lambda m: (Path(m["path"]).name[:15], str(m.get("start_time") or ""), Path(m["path"]).name))
     return out
 
 
