@@ -48,7 +48,7 @@ class Figure:
 
 def _png(fig) -> bytes:
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=DPI, bbox_inches="tight")
+    fig.savefig(buf, format="png", dpi=DPI)  # every figure is laid out (tight_layout) already
     plt.close(fig)
     return buf.getvalue()
 
