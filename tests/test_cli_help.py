@@ -22,7 +22,8 @@ def _commands():
     return [c.name or c.callback.__name__.rstrip("_") for c in app.registered_commands]
 
 
-@pytest.mark.parametrize("cmd", ["run", "runs", "show", "view", "report", "validate", "kinds", "fit", "import"])
+@pytest.mark.parametrize("cmd", ["run", "runs", "show", "view", "report", "validate", "kinds", "fit", "import",
+                                 "fake-rig"])
 def test_flags_show_no_bool_type_and_every_option_has_help(capsys, cmd):
     out = _help(capsys, cmd)
     assert "<bool>" not in out

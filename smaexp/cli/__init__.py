@@ -14,6 +14,7 @@ from . import catalog as _catalog
 from . import data as _data
 from . import kinds as _kinds
 from . import report as _report
+from . import rig as _rig
 from . import runs as _runs
 from . import view as _view
 from .common import Group, use_tidy_help
@@ -42,6 +43,7 @@ _data.register(app)
 _view.register(app)
 _report.register(app)
 _kinds.register(app)
+_rig.register(app)
 
 
 def _print_error(err: SmaexpError) -> None:

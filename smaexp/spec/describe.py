@@ -37,7 +37,7 @@ SUFFIX_UNITS: tuple[tuple[str, str], ...] = (
     ("_w_m2k2", "W/(m^2 K^2)"), ("_w_m2k", "W/(m^2 K)"), ("_kg_m3", "kg/m^3"), ("_j_kg", "J/kg"),
     ("_mm_s", "mm/s"), ("_rad_s", "rad/s"), ("_gpa", "GPa"), ("_mpa", "MPa"), ("_ohm", "ohm"),
     ("_hz", "Hz"), ("_deg", "deg"), ("_pct", "%"), ("_mm", "mm"), ("_c", "degC"), ("_s", "s"),
-    ("_v", "V"), ("_a", "A"), ("_w", "W"), ("_g", "g"),
+    ("_ms", "ms"), ("_v", "V"), ("_a", "A"), ("_w", "W"), ("_g", "g"),
 )
 
 _UNIT_IN_COMMENT = re.compile(r"^\[([^\]]+)\]\s*")
