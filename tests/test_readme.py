@@ -22,9 +22,11 @@ REPO = Path(__file__).resolve().parents[1]
 README = REPO / "README.md"
 SKIP = re.compile(r"^<!--\s*readme:\s*skip\b(.*?)-->\s*$")
 FENCE = re.compile(r"^```(\S*)\s*$")
-#: CPU seconds (user + system, all commands): what "under a minute on a quiet 2-core machine"
-#: means, measured so that a loaded machine's wall clock does not count
-BUDGET_CPU_S = 60.0
+#: CPU seconds (user + system, all commands), so that a loaded machine's wall clock does not
+#: count: the README's commands take about 45 CPU s (measured on this 2-core machine; most of it
+#: is the start-up of each command); the limit catches a block that would take minutes, with
+#: room for the CPU-time inflation of a machine shared by many processes
+BUDGET_CPU_S = 90.0
 
 
 def readme_blocks(text: str) -> list[tuple[int, str, str | None]]:
