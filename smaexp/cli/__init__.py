@@ -16,6 +16,7 @@ from . import kinds as _kinds
 from . import report as _report
 from . import rig as _rig
 from . import runs as _runs
+from . import sweep as _sweep
 from . import view as _view
 from .common import Group, use_tidy_help
 
@@ -44,6 +45,7 @@ _view.register(app)
 _report.register(app)
 _kinds.register(app)
 _rig.register(app)
+_sweep.register(app)
 
 
 def _print_error(err: SmaexpError) -> None:
