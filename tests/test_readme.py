@@ -1,5 +1,6 @@
 """The README, run as a new user would: every ```bash block of README.md, in order, from a copy
-of the repository's files (a fresh data folder), with `smaexp` on PATH from this venv.
+of the repository's files (a fresh data folder), with `smaexp` on PATH from this venv and the
+venv at `.venv` (as the Quick start makes it).
 
 A block that cannot run here (installs things, needs a viewer, takes minutes) is preceded by
 the line ``<!-- readme: skip (the reason) -->``; a skip without a reason is an error, and so is
@@ -126,6 +127,8 @@ def test_every_readme_command_runs_as_written(tmp_path):
     assert run, "the README has no runnable command block"
     repo = tmp_path / "repo"
     _copy_repo(repo)
+    # a new user's clone has its .venv after the Quick start: `.venv/bin/python ...` as written
+    (repo / ".venv").symlink_to(Path(sys.prefix), target_is_directory=True)
     env = dict(os.environ)
     env["PATH"] = str(Path(sys.executable).parent) + os.pathsep + env.get("PATH", "")
     env.pop("DISPLAY", None)
