@@ -75,8 +75,9 @@ def test_rerun_save_prints_the_recordings_path(tmp_path, small_spec, capsys):
 
 def test_run_summary_says_its_window_and_the_whole_runs(tmp_path, small_spec, capsys):
     data = tmp_path / "data"
-    assert main(["run", str(small_spec), "--data", str(data), "-q", "--set", "duration=12"]) == 0
+    assert main(["run", str(small_spec), "--data", str(data), "-q", "--set", "duration=24",
+                 "--set", "dt=0.01"]) == 0
     out = capsys.readouterr().out
     line = next(x for x in out.splitlines() if x.startswith("metrics"))
-    assert re.search(r"rms_error [\d.]+ mm, max_error [\d.]+ mm\s+over t = 10-12 s \(sinusoid window: first 10 s skipped\)", line)
-    assert re.search(r"whole run \(t = 0-12 s\): rms_error [\d.]+ mm", out)
+    assert re.search(r"rms_error [\d.]+ mm, max_error [\d.]+ mm\s+over t = 10-23.99 s \(sinusoid window: first 10 s skipped\)", line)
+    assert re.search(r"whole run \(t = 0-23.99 s\): rms_error [\d.]+ mm", out)

@@ -17,7 +17,7 @@ from test_report import _md_tables
 SPEC = """\
 name: {name}
 seed: 1
-duration: 14
+duration: 24
 dt: 0.01
 reference: {{kind: {kind}, offset: 8.0, amplitude: 2.0, {extra}}}
 plant: {{kind: simulated_wire}}
@@ -32,7 +32,7 @@ def own(tmp_path_factory):
     specs = []
     for name, kind, extra, kp in (("tri_a", "triangle", "frequency_hz: 0.2", 4.0),
                                   ("tri_b", "triangle", "frequency_hz: 0.2", 8.0),
-                                  ("chirp_a", "chirp", "f0_hz: 0.05, f1_hz: 0.5, duration: 14", 4.0),
+                                  ("chirp_a", "chirp", "f0_hz: 0.05, f1_hz: 0.5, duration: 24", 4.0),
                                   ("sine_a", "sine", "frequency_hz: 0.2", 4.0)):
         p = base / f"{name}.yaml"
         p.write_text(SPEC.format(name=name, kind=kind, extra=extra, kp=kp))
@@ -79,7 +79,7 @@ def test_rows_say_what_they_measure_and_their_window_and_figures_sit_by_their_ta
     doc = json.loads((out / "metrics.json").read_text())
     rms = [r for r in doc["rows"] if r["metric"] == "rms_error"]
     assert rms and all(r["quantity"].startswith("tracking error: reference - displacement") for r in rms)
-    assert all(r["skip_s"] == 4.0 and r["from_s"] == pytest.approx(4.0) and r["to_s"] == pytest.approx(13.99)
+    assert all(r["skip_s"] == 4.0 and r["from_s"] == pytest.approx(4.0) and r["to_s"] == pytest.approx(23.99)
                for r in rms)
     md = (out / "report.md").read_text()
     # the sinusoid figure comes right after the sinusoid table, before the next section

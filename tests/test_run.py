@@ -49,7 +49,7 @@ def test_run_writes_dataset_with_units_and_completed_meta(small_spec, data_root)
 def test_metrics_in_meta_match_the_dataset(small_spec, data_root):
     """meta.json's metrics: over the sinusoid window (the first 10 s skipped, stated in
     `window`), and over the whole run (`whole_run`); both recomputed with numpy."""
-    out = run(small_spec, data_root, ["duration=14"])
+    out = run(small_spec, data_root, ["duration=24", "dt=0.004"])
     df = store.load_signals(out.run_dir)
     t, r, y = df["t"].to_numpy(), df["reference"].to_numpy(), df["displacement"].to_numpy()
     met = out.meta["metrics"]
@@ -62,10 +62,13 @@ def test_metrics_in_meta_match_the_dataset(small_spec, data_root):
     assert met["whole_run"]["max_error"] == pytest.approx(np.max(np.abs(r - y)), rel=1e-12)
     assert met["rms_error"] == metrics.rms_error(t, r, y, skip=10.0)
     assert met["quantity"].startswith("tracking error") and met["headline"] == "rms_error"
-    # a run shorter than its window says so instead of inventing a number
+    # a run shorter than twice the window's skip is scored over its second half (said so)
     short = run(small_spec, data_root).meta["metrics"]
-    assert short["rms_error"] is None and short["window"]["from_s"] is None
-    assert short["whole_run"]["rms_error"] > 0
+    df = store.load_signals(store.find_run(data_root, "small"))
+    t, r, y = df["t"].to_numpy(), df["reference"].to_numpy(), df["displacement"].to_numpy()
+    half = 0.5 * (t[-1] - t[0])
+    assert short["window"]["skip_s"] == pytest.approx(half)
+    assert short["rms_error"] == metrics.rms_error(t, r, y, skip=half)
 
 
 def test_same_seed_identical_other_seed_differs(small_spec, data_root):

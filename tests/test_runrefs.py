@@ -185,7 +185,9 @@ def test_an_identification_runs_quantity_is_its_models_error(tmp_path, capsys):
     met = meta["metrics"]
     df = store.load_signals(Path(meta["path"]))
     t, e = df["t"].to_numpy(), df["model_error"].to_numpy()
-    m = (t >= t[0] + 10.0) & np.isfinite(e)
+    skip = met["window"]["skip_s"]
+    assert skip == pytest.approx(min(10.0, 0.5 * (t[-1] - t[0])))  # a 14 s run: its second half
+    m = (t >= t[0] + skip) & np.isfinite(e)
     assert met["headline"] == "model_rms_error"
     assert met["model_rms_error"] == pytest.approx(np.sqrt(np.mean(e[m] ** 2)), rel=1e-12)
     assert met["model_quantity"].startswith("a-priori model error while identifying")

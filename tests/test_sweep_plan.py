@@ -82,10 +82,13 @@ def test_summary_order_completed_first_missing_last():
     assert list(sorted_rows(df, "rms_error").index) == [3, 0, 2, 1]
 
 
-def test_keys_the_grid_must_set_together_with_the_spec_are_fine(data_root, capsys):
+def test_keys_the_grid_must_set_together_with_the_spec_are_fine(data_root, capsys, monkeypatch):
     # sine_kp.yaml names a K = 19 model; with --set controller.K=10 it builds only with a K = 10
-    # model file, which the grid gives: the spec alone (with --set) need not build
+    # model file, which the grid gives: the spec alone (with --set) need not build. A path in
+    # --grid/--set is relative to the current folder (as in `smaexp run --set`): stand in the
+    # spec's folder, where the models are
     spec = REPO / "experiments" / "thesis" / "sine_kp.yaml"
+    monkeypatch.chdir(spec.parent)
     plan = plan_sweep(spec, ["controller.model_file=models/inverse_kp_ls_k10.json,models/inverse_kp_eq29.json"],
                       fixed=["controller.K=10"], data_root=data_root)
     assert [p.loaded.spec.controller.K for p in plan.points] == [10, 10]

@@ -269,7 +269,8 @@ def _section(test: str) -> str:
 
 
 def report_figures(runs: Sequence[RunData], skip_for) -> list[Figure]:
-    """Every figure the runs support. ``skip_for(test) -> s`` gives each run's metrics window start.
+    """Every figure the runs support. ``skip_for(test, t) -> s`` gives each run's metrics window
+    start (:meth:`smaexp.analysis.windows.MetricsWindow.skip_for`).
 
     The tracking figure of each test kind goes beside that kind's table; identification runs
     get their models against the measured loop and their model error over time beside the
@@ -288,7 +289,7 @@ def report_figures(runs: Sequence[RunData], skip_for) -> list[Figure]:
                            tracking(sel), section=_section(test)))
         figs.append(Figure(f"{test}_error.png", f"{label}: tracking error",
                            "Reference minus displacement; the dotted line marks where the metrics window starts.",
-                           tracking_error(sel, [skip_for(test) for _ in sel])))
+                           tracking_error(sel, [skip_for(test, r.signals["t"]) for r in sel])))
         figs.append(Figure(f"{test}_temperature.png", f"{label}: temperature and its command",
                            "Wire temperature, the temperature command of the adaptive inverse controllers "
                            "(dashed, where recorded) and the drive voltage.", temperature(sel)))
@@ -306,7 +307,7 @@ def report_figures(runs: Sequence[RunData], skip_for) -> list[Figure]:
                            "Each identification run: the measured temperature against the measured "
                            "displacement (grey) and the model's temperature for that displacement (its "
                            "output), from the metrics window's start on.",
-                           identified_models(ident, [skip_for("identification") for _ in ident]),
+                           identified_models(ident, [skip_for("identification", r.signals["t"]) for r in ident]),
                            section="identification"))
     with_err = [r for r in runs if "model_error" in r.signals]
     if with_err:

@@ -86,7 +86,8 @@ def _window_from(raw: Any, file: str, base: MetricsWindow = MetricsWindow()) -> 
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
             raise SpecError(f"expected a number, got {v!r}", file=file, key=f"metrics.{k}")
         vals[k] = float(v)
-    w = MetricsWindow(**{**base.__dict__, **vals})
+    halve = base.halve_short and not ({"skip_s", "step_skip_s"} & set(vals))  # given: as given
+    w = MetricsWindow(**{**base.__dict__, **vals, "halve_short": halve})
     checks = [(w.skip_s >= 0, "skip_s", "a number of seconds >= 0"),
               (w.step_skip_s >= 0, "step_skip_s", "a number of seconds >= 0"),
               (0 < w.band < 1, "band", "a fraction in (0, 1)"),

@@ -200,7 +200,7 @@ def steps_detail_table(ctx: Context) -> list[Table]:
         s = r.signals
         if r.tracks not in s or "reference" not in s or len(s["t"]) == 0:
             continue
-        m = s["t"] >= s["t"][0] + ctx.window.step_skip_s
+        m = s["t"] >= s["t"][0] + ctx.span(r).get("skip_s", ctx.window.step_skip_s)
         for st in M.step_metrics(s["t"][m], s["reference"][m], s[r.tracks][m], band=ctx.window.band,
                                  tail=ctx.window.tail):
             rows.append([r.label, r.run_id, fmt(st.time), f"{fmt(st.from_level)} → {fmt(st.to_level)} "

@@ -9,13 +9,15 @@ test kind           default window
 ==================  ===================================================================
 every kind          from ``t0 + 10 s``: the first 10 s are skipped (while a controller or an
                     adaptive law settles and the wire leaves its cold start); the thesis
-                    suite scores the same way (``experiments/thesis/suite.yaml``)
+                    suite scores the same way (``experiments/thesis/suite.yaml``). A run
+                    shorter than 20 s skips its first half instead, so that a short run
+                    (a quick test, a sweep's coarse points) still has a score
 ==================  ===================================================================
 
 ``MetricsWindow`` keeps two numbers (``skip_s`` for sinusoid, identification and other runs,
 ``step_skip_s`` for step runs) so that a suite file or ``smaexp report --skip/--step-skip`` can
-set them apart. A run shorter than its window has no windowed metrics (``None``, said so); its
-whole-run metrics are always there.
+set them apart. A window given that way is taken as given (``halve_short=False``): a run shorter
+than it has no windowed metrics (``None``, said so). Whole-run metrics are always there.
 
 Test kinds (:func:`test_kind`): ``identification`` (an ``identify_*`` controller, or a run not
 tracking the displacement), ``sinusoid`` (a sine reference: the thesis's Table 4), ``step``
@@ -60,15 +62,23 @@ class MetricsWindow:
     step_skip_s: float = 10.0
     band: float = 0.02
     tail: float = 0.2
+    #: a run shorter than twice the skip skips its first half instead (the default window);
+    #: False for a window a suite file or the command line gave
+    halve_short: bool = True
 
-    def skip_for(self, test: str) -> float:
-        return self.step_skip_s if test == "step" else self.skip_s
+    def skip_for(self, test: str, t: np.ndarray | None = None) -> float:
+        """Seconds skipped at the start of a run of kind ``test`` (with times ``t``, if known:
+        see ``halve_short``)."""
+        skip = self.step_skip_s if test == "step" else self.skip_s
+        if self.halve_short and t is not None and len(t) > 1:
+            skip = min(skip, 0.5 * float(t[-1] - t[0]))
+        return float(skip)
 
     def span(self, test: str, t: np.ndarray) -> dict[str, Any]:
         """The window of a run of kind ``test`` with times ``t``: ``{"test", "skip_s",
         "from_s", "to_s"}`` (from/to: the first and last sample inside; None if none is)."""
-        skip = self.skip_for(test)
         t = np.asarray(t, dtype=np.float64)
+        skip = self.skip_for(test, t)
         inside = t[t >= t[0] + skip] if t.size else t
         return {"test": test, "skip_s": float(skip),
                 "from_s": float(inside[0]) if inside.size else None,
@@ -79,7 +89,8 @@ class MetricsWindow:
                 f"(the first {_fmt(self.skip_s)} s skipped); step runs: from t = "
                 f"{_fmt(self.step_skip_s)} s on; settling band {_fmt(100 * self.band)} % of the step; "
                 f"steady-state error = mean of reference minus response over the last "
-                f"{_fmt(100 * self.tail)} % of each step")
+                f"{_fmt(100 * self.tail)} % of each step"
+                + ("; a run shorter than twice its skip skips its first half" if self.halve_short else ""))
 
 
 #: the default window of every test kind (run summaries; reports without a suite window)
@@ -162,7 +173,7 @@ def run_summary(cols: Mapping[str, np.ndarray], meta: Mapping[str, Any], *,
     r = np.asarray(cols["reference"], dtype=np.float64)
     y = np.asarray(cols[tracks], dtype=np.float64)
     test = test_kind(meta)
-    skip = window.skip_for(test)
+    skip = window.skip_for(test, t)
     out: dict[str, Any] = {"tracks": tracks, "unit": reference_unit}
     out.update(M.summary(t, r, y, skip=skip, steps=(test == "step"), band=window.band, tail=window.tail))
     out["quantity"] = tracking_quantity(tracks, reference_unit)

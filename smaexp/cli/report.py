@@ -33,7 +33,7 @@ def make_report(items: Sequence[str], data_root: str | os.PathLike, out_dir: str
         if v is not None:
             if not v >= 0:
                 raise UsageError(f"{opt} must be a number of seconds >= 0, got {v!r}")
-            window = replace(window, **{key: float(v)})
+            window = replace(window, **{key: float(v)}, halve_short=False)
     runs = [R.load_run(ref) for ref in refs]
     one_suite = suite is not None and len(items) == 1
     rep = R.compute_report(runs, window, name=name or (suite.name if one_suite else Path(out_dir).name))
