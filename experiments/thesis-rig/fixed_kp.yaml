@@ -14,10 +14,7 @@ reference:
   - {kind: ramp, initial: 20.0, final: 43.11, start: 0.0, end: 20.0}
   - {kind: sine_product, offset: 0.0, amplitude: 12.25, w1_rad_s: 0.39269908169872414,
      w2_rad_s: 0.6283185307179586, start: 20.0}
-plant:                # = rig.yaml
-  kind: simulated_wire
-  thermocouple: {noise: 0.2, quantization: 0.1, offset: 0.0, gain_error: 0.0, lag_s: 5.0, coupling: 0.5}
-  transformation: {as_c: 64.0, af_c: 82.0, ms_c: 56.0, mf_c: 38.0}
+plant: {include: rig.yaml}   # the thesis rig (docs/thesis-rig.md)
 controller:
   kind: identify_kp
   model_file: models/inverse_kp_vi_a.json

@@ -1,7 +1,6 @@
 # The thesis rig (Ch. V-A), simulated: a 1 ft, 0.012 in Ni-Ti (Dynalloy 70 C Flexinol) wire
 # lifting a hanging weight, an LVDT, a K-type thermocouple through an AD595. A plant fragment:
-# specs use it as `plant: {include: rig.yaml}` (until includes land on main, the specs here
-# carry a copy, which tests/test_thesis_rig.py keeps equal to this file).
+# specs use it as `plant: {include: rig.yaml}` (keys given beside the include override it).
 #
 # Calibrated to what the thesis reports of its own rig and only that: the identification of
 # Ch. VI-A (Table 3 / Figs. 27-31) and the step behaviour of Ch. VI-B, by
