@@ -17,6 +17,7 @@ from . import report as _report
 from . import rig as _rig
 from . import runs as _runs
 from . import sweep as _sweep
+from . import twin as _twin
 from . import view as _view
 from .common import Group, use_tidy_help
 
@@ -46,6 +47,7 @@ _report.register(app)
 _kinds.register(app)
 _rig.register(app)
 _sweep.register(app)
+_twin.register(app)
 
 
 def _print_error(err: SmaexpError) -> None:

@@ -33,11 +33,11 @@ __all__ = ["Param", "Kind", "SECTIONS", "sections", "kinds", "parameters", "mark
 
 #: name suffix -> unit, longest first
 SUFFIX_UNITS: tuple[tuple[str, str], ...] = (
-    ("_ohm_per_mm", "ohm/mm"), ("_mpa_per_c", "MPa/degC"), ("_j_kgk", "J/(kg K)"),
+    ("_ohm_per_mm", "ohm/mm"), ("_n_per_mm", "N/mm"), ("_mpa_per_c", "MPa/degC"), ("_j_kgk", "J/(kg K)"),
     ("_w_m2k2", "W/(m^2 K^2)"), ("_w_m2k", "W/(m^2 K)"), ("_kg_m3", "kg/m^3"), ("_j_kg", "J/kg"),
     ("_mm_s", "mm/s"), ("_rad_s", "rad/s"), ("_gpa", "GPa"), ("_mpa", "MPa"), ("_ohm", "ohm"),
     ("_hz", "Hz"), ("_deg", "deg"), ("_pct", "%"), ("_mm", "mm"), ("_c", "degC"), ("_s", "s"),
-    ("_ms", "ms"), ("_v", "V"), ("_a", "A"), ("_w", "W"), ("_g", "g"),
+    ("_ms", "ms"), ("_n", "N"), ("_v", "V"), ("_a", "A"), ("_w", "W"), ("_g", "g"),
 )
 
 _UNIT_IN_COMMENT = re.compile(r"^\[([^\]]+)\]\s*")
@@ -238,7 +238,7 @@ def _default_text(field: Any) -> str:
         except TypeError:
             return "(computed)"
         if isinstance(v, BaseModel):
-            return "(section defaults)"
+            return f"kind {v.kind}" if getattr(v, "kind", None) else "(section defaults)"
         return _value_text(v)
     if field.default is PydanticUndefined:
         return "required"
@@ -289,6 +289,14 @@ def _from_comment(name: str, comment: str | None) -> str:
         any(w in first for w in ("start", "finish")) else f"{human}: {text}"
 
 
+def _kinded_members(tp: Any) -> list[type]:
+    """The section classes of a union chosen by ``kind`` (empty for anything else)."""
+    ms = [a for a in _members(tp) if a is not type(None)]
+    if len(ms) > 1 and all(isinstance(a, type) and issubclass(a, BaseModel) and _kind_name(a) for a in ms):
+        return ms
+    return []
+
+
 def _docs_for(cls: type) -> dict[str, str]:
     src = getattr(cls, "__mirrors__", None)
     return dataclass_field_docs(src) if src is not None else {}
@@ -313,6 +321,14 @@ def parameters(model: type, *, prefix: str = "", reference_unit: str | None = No
             out.append(Param(full, "section", "", _default_text(f), desc or _summary(sub)))
             if nested:
                 out += parameters(sub, prefix=full + ".", reference_unit=ref_unit, skip=())
+            continue
+        kinds_of = _kinded_members(f.annotation)
+        if kinds_of and nested:  # a section chosen by kind inside this one (e.g. an actuator)
+            names = " | ".join(_kind_name(m) for m in kinds_of)
+            out.append(Param(full, f"section, kind: {names}", "", _default_text(f), desc))
+            for m in kinds_of:
+                for p in parameters(m, prefix=full + ".", reference_unit=ref_unit):
+                    out.append(dataclasses.replace(p, description=f"(kind {_kind_name(m)}) {p.description}"))
             continue
         if ref_unit and unit:
             unit = unit.replace("ref", ref_unit) if re.search(r"\bref\b", unit) else unit
