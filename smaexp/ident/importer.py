@@ -334,7 +334,8 @@ def import_recording(path: str | os.PathLike, data_root: str | os.PathLike, *, c
         now = clock()
         info = rec.info
         ref_kind = reference_kind or ("recorded" if "reference" in rec.frame else None)
-        metrics = tracking_metrics(table, tracks, ref_unit, steps=ref_kind in ("step", "staircase")) \
+        metrics = tracking_metrics(table, {"tracks": tracks, "reference": ref_kind,
+                                           "controller": controller or "recorded"}, ref_unit) \
             if tracks else {}
         meta = {
             "run_id": run_id,
