@@ -386,7 +386,7 @@ def test_repair_merges_parts_left_by_a_killed_run(tmp_path):
     meta.update(status="running", process={"pid": 2 ** 22 + 1, "host": meta["process"]["host"]})
     store.write_meta(run_dir, meta)
     repaired = store.repair(run_dir)
-    assert repaired["status"] == "incomplete" and repaired["n_samples"] == len(df)
+    assert repaired["status"] == "aborted" and repaired["n_samples"] == len(df)  # (ux: a repaired kill is aborted)
     assert store.load_signals(run_dir).equals(df)
     assert pq.read_table(run_dir / "weights.parquet").equals(w)
     assert not (run_dir / "weights.parts").exists()

@@ -92,15 +92,20 @@ def test_run_metrics_from_a_dataset_of_many_row_groups(tmp_path):
     for a in range(0, t.size, 4000):
         sink.write({"t": t[a:a + 4000], "reference": r[a:a + 4000], "displacement": y[a:a + 4000]})
     assert sink.close("completed") == t.size
-    got = tracking_metrics(tmp_path, "displacement", "mm", steps=True)
-    want = M.summary(t, r, y, steps=True)
-    assert got.pop("tracks") == "displacement" and got.pop("unit") == "mm"
-    _same(got, want)
-    assert got["n_steps"] == 4 and got["n_ignored"] == 150
-    from_table = tracking_metrics(store.read_signals_table(tmp_path), "displacement", "mm", steps=True)
-    _same({k: v for k, v in from_table.items() if k not in ("tracks", "unit")}, want)  # (an import's)
-    _same({k: v for k, v in tracking_metrics(tmp_path, "displacement", "mm", skip=20.0).items()
-           if k not in ("tracks", "unit")}, M.summary(t, r, y, skip=20.0))
+    meta = {"tracks": "displacement", "reference": "step", "controller": "pid"}
+    got = tracking_metrics(tmp_path, meta, "mm")
+    want = M.summary(t, r, y, steps=True, skip=10.0)  # a step run's default window
+    assert got["tracks"] == "displacement" and got["unit"] == "mm" and got["window"]["skip_s"] == 10.0
+    _same({k: got[k] for k in want}, want)
+    assert got["n_steps"] == want["n_steps"] == 3 and got["n_ignored"] == want["n_ignored"] > 0
+    whole = M.error_stats(t, r, y)
+    _same({k: got["whole_run"][k] for k in ("rms_error", "max_error", "mean_error", "n_samples")},
+          {k: whole[k] for k in ("rms_error", "max_error", "mean_error", "n_samples")})
+    # the same block as run_summary on the whole columns, from the folder and from a table (an import's)
+    from smaexp.analysis.windows import run_summary
+    whole_arrays = run_summary({"t": t, "reference": r, "displacement": y}, meta, reference_unit="mm")
+    assert got == whole_arrays
+    assert tracking_metrics(store.read_signals_table(tmp_path), meta, "mm") == whole_arrays
 
 
 def test_window_errors_are_summarys():

@@ -10,18 +10,20 @@ from __future__ import annotations
 import typer
 
 from ..errors import SmaexpError
+from . import catalog as _catalog
 from . import data as _data
+from . import kinds as _kinds
 from . import report as _report
 from . import rig as _rig
 from . import runs as _runs
 from . import sweep as _sweep
 from . import twin as _twin
 from . import view as _view
+from .common import Group, use_tidy_help
 
-app = typer.Typer(name="smaexp", no_args_is_help=True, add_completion=False,
+app = typer.Typer(name="smaexp", no_args_is_help=True, add_completion=False, cls=Group,
                   help="Run, record, model and compare control experiments on SMA wire actuators.",
                   pretty_exceptions_enable=False)
-
 
 
 def _version(value: bool) -> None:
@@ -38,9 +40,11 @@ def _root(version: bool = typer.Option(False, "--version", callback=_version, is
 
 
 _runs.register(app)
+_catalog.register(app)
 _data.register(app)
 _view.register(app)
 _report.register(app)
+_kinds.register(app)
 _rig.register(app)
 _sweep.register(app)
 _twin.register(app)
@@ -58,8 +62,12 @@ def main(argv: list[str] | None = None) -> int:
     The command line is parsed in click's standalone mode, so usage errors print click's
     usage message and exit 2; what a command raises comes here.
     """
+    from ..run.refs import reporting_picks
+
+    use_tidy_help(app)
     try:
-        app(args=argv, prog_name="smaexp", standalone_mode=True)
+        with reporting_picks(lambda line: typer.echo(line, err=True)):
+            app(args=argv, prog_name="smaexp", standalone_mode=True)
     except SystemExit as e:
         code = e.code
         return code if isinstance(code, int) else (0 if code is None else 1)

@@ -99,8 +99,8 @@ def register(app: typer.Typer) -> None:
 
     @app.command(cls=_GreedyValidate)
     def fit(sources: Annotated[list[str], typer.Argument(
-                metavar="RUN...", help="training runs: run ids (or unique prefix/suffix, or name), run folders, "
-                                       "or data files")],
+                metavar="RUN...", help="training runs: run ids (or unique prefix/suffix), run folders, names "
+                                       "(NAME: its newest completed run; NAME@STATUS, NAME~N), or data files")],
             model: Annotated[str, typer.Option("--model", help="kp | glomap")],
             input_: Annotated[str, typer.Option("--input", help="input column (e.g. duty, displacement)")],
             output: Annotated[str, typer.Option("--output", help="output column (e.g. displacement, temperature)")],

@@ -60,8 +60,8 @@ class SpringParams:
     """A bias spring: ``rate_n_per_mm`` (k >= 0) and ``preload_n`` (its force at the LVDT zero,
     >= 0). The force on the wire is the hanging mass's weight + preload + k y."""
 
-    rate_n_per_mm: float = 0.0
-    preload_n: float = 0.0
+    rate_n_per_mm: float = 0.0  # spring rate k (force per mm of displacement)
+    preload_n: float = 0.0      # the spring's force at the LVDT zero
 
     def __post_init__(self):
         for name in ("rate_n_per_mm", "preload_n"):

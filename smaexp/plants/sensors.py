@@ -80,12 +80,12 @@ class SensorParams:
     - ``offset``: any finite value; ``noise``, ``quantization`` >= 0 (0 = none).
     """
 
-    noise: float
-    offset: float = 0.0
-    quantization: float = 0.0
-    lag_s: float = 0.0
-    coupling: float = 1.0
-    gain_error: float = 0.0
+    noise: float                # [sensor] sigma of the reading's Gaussian noise
+    offset: float = 0.0         # [sensor] added to every reading
+    quantization: float = 0.0   # [sensor] step the reading is rounded to; 0 = none
+    lag_s: float = 0.0          # time constant of the sensing element (first-order lag); 0 = none
+    coupling: float = 1.0       # [1] steady-state fraction of the departure from ambient the element reaches
+    gain_error: float = 0.0     # [1] relative gain error of the amplifier (reading x (1 + it))
 
     def __post_init__(self):
         for name in ("noise", "offset", "quantization", "lag_s", "coupling", "gain_error"):

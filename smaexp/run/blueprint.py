@@ -18,7 +18,9 @@ Entity paths are grouped by meaning, not by the component that produced a channe
 =========================  ==========================================================
 
 Extend :data:`CHANNEL_PATHS` (by channel name) or :data:`ROLE_GROUPS` (by channel role) to
-place new channels; :func:`entity_path` is the only lookup.
+place new channels; :func:`entity_path` is the only lookup. The paths name channels; in a
+recording the channels of one group (the part before the last ``/``) are the instances of one
+entity (``tracking``), see :func:`smaexp.run.stream.group_layout`.
 """
 
 from __future__ import annotations
@@ -63,6 +65,24 @@ def entity_path(name: str, role: str | None = None) -> str:
         return CHANNEL_PATHS[name]
     group = ROLE_GROUPS.get(role or "", DEFAULT_GROUP)
     return f"{group}/{name}"
+
+
+def group_layout(channels: Sequence[Channel]) -> dict[str, list[str]]:
+    """Entity -> the channels that are its instances: channels whose
+    :func:`~smaexp.run.blueprint.entity_path` share a group (``tracking/reference``,
+    ``tracking/displacement`` -> ``tracking``) are one entity; a channel alone in its group
+    keeps its own path as the entity."""
+    groups: dict[str, list[str]] = {}
+    for c in channels:
+        groups.setdefault(entity_path(c.name, c.role).rpartition("/")[0], []).append(c.name)
+    out: dict[str, list[str]] = {}
+    for g, names in groups.items():
+        if len(names) == 1 or not g:
+            for n in names:
+                out[entity_path(n, next(c.role for c in channels if c.name == n))] = [n]
+        else:
+            out[g] = names
+    return out
 
 
 def _view_groups(channels: Sequence[Channel]) -> set[str]:

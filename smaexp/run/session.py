@@ -14,11 +14,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
-import numpy as np
 import pyarrow as pa
 
 from .. import __version__
-from ..analysis.stream_metrics import summary_chunks
 from ..build import Built, build
 from ..errors import DataFileError, SmaexpError
 from ..spec import LoadedSpec
@@ -37,35 +35,35 @@ class RunOutcome:
     result: LoopResult
 
 
-def tracking_metrics(source, tracks: str, reference_unit: str, steps: bool = False,
-                     **windows: Any) -> dict[str, Any]:
-    """Metrics of a finished run, computed from its stored dataset (so they match the file):
-    ``source`` is the run folder (read a row group at a time) or the dataset as an Arrow table
-    (read a record batch at a time). :func:`smaexp.analysis.metrics.summary`'s numbers
-    (``windows`` are its ``window``/``skip``/``band``/``tail``) in memory that does not grow
-    with the run."""
-    cols = ["t", "reference", tracks]
+def tracking_metrics(source, meta: dict, reference_unit: str, adapting: bool | None = None) -> dict[str, Any]:
+    """The ``metrics`` block of a finished run, from its stored dataset (so it matches the file):
+    :func:`smaexp.analysis.windows.run_summary_chunks` over the default window of the run's test
+    kind. ``source`` is the run folder (read a row group at a time) or the dataset as an Arrow
+    table (read a record batch at a time): memory does not grow with the run."""
+    from ..analysis.windows import run_summary_chunks
+
+    wanted = ["t", "reference", meta.get("tracks"), "model_error"]
     if isinstance(source, pa.Table):
-        if source.num_rows < 2 or tracks not in source.column_names:
+        if source.num_rows < 2:
             return {}
+        cols = [n for n in wanted if n and n in source.column_names]
         table = source.select(cols)
 
         def batches():
             return ({n: b.column(i).to_numpy(zero_copy_only=False) for i, n in enumerate(cols)}
                     for b in table.to_batches(max_chunksize=store.ROW_GROUP_ROWS))
     else:
-        if store.signals_rows(source) < 2 or tracks not in store.signals_schema(source).names:
+        if store.signals_rows(source) < 2:
             return {}
+        names = store.signals_schema(source).names
+        cols = [n for n in wanted if n and n in names]
 
         def batches():
             return store.iter_signals(source, cols)
 
-    def chunks():
-        return ((c["t"], c["reference"], c[tracks]) for c in batches())
-
-    out: dict[str, Any] = {"tracks": tracks, "unit": reference_unit}
-    out.update(summary_chunks(chunks, steps=steps, **windows))
-    return {k: (None if isinstance(v, float) and not np.isfinite(v) else v) for k, v in out.items()}
+    units = {n: (c or {}).get("unit", "") for n, c in (meta.get("columns") or {}).items()}
+    return run_summary_chunks(batches, meta, reference_unit=reference_unit, adapting=adapting,
+                              model_unit=units.get("model_error") or "degC")
 
 
 def execute(loaded: LoadedSpec, data_root: str | os.PathLike, *, rerun: list[str] | None = None,
@@ -251,8 +249,8 @@ def _close(run_dir: Path, meta: dict, built: Built, sinks: list, result: LoopRes
         "artifacts": artifacts or None,
         "heartbeat_unix": time.time(),
     })
-    meta["metrics"] = tracking_metrics(run_dir, built.tracks, built.reference_unit,
-                                       steps=meta.get("reference") in ("step", "staircase"))
+    meta["metrics"] = tracking_metrics(run_dir, meta, built.reference_unit,
+                                       adapting=getattr(built.controller, "adapt", None))
     store.write_meta(run_dir, meta)
 
 

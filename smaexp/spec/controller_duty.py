@@ -19,7 +19,8 @@ class OpenLoopDutyCtrl(Section):
     """The reference is a PWM duty (0..1); for identification runs and replays of a PWM rig."""
     kind: Literal["open_loop_duty"]
     supply_v: Optional[float] = Field(None, gt=0, description="V; None = the plant's PWM supply")
-    max_duty: float = Field(1.0, gt=0, le=1)
+    max_duty: float = Field(1.0, gt=0, le=1, description="largest duty commanded (the reference is "
+                            "clipped)", json_schema_extra={"unit": "1"})
     tracks: ClassVar[str] = "duty"
     reference_unit: ClassVar[str] = "1"
 

@@ -41,6 +41,7 @@ def mirror(dc: type, name: str, defaults: object | None = None) -> type[Section]
             default = ...
         fields[f.name] = (hints[f.name], default)
     model = create_model(name, __base__=Section, __doc__=(dc.__doc__ or "").strip(), **fields)
+    model.__mirrors__ = dc  # smaexp.spec.describe reads the dataclass's field comments
     return model
 
 
@@ -78,7 +79,8 @@ class PWMActuatorSection(Section):
     """A PWM switch on a supply: duty = (V / supply_v)^2, clipped to [0, max_duty]."""
     kind: Literal["pwm"]
     supply_v: float = Field(gt=0, description="supply voltage (V)")
-    max_duty: float = Field(1.0, gt=0, le=1, description="largest duty the drive applies")
+    max_duty: float = Field(1.0, gt=0, le=1, description="largest duty the drive applies",
+                            json_schema_extra={"unit": "1"})
 
 
 Actuator = Annotated[Union[VoltageActuatorSection, PWMActuatorSection], Field(discriminator="kind")]
@@ -93,11 +95,13 @@ class SimulatedWirePlant(Section):
     stroke: StrokeSection = Field(default_factory=StrokeSection)
     load_g: float = Field(500.0, ge=0, description="hanging mass (g)")
     spring: Optional[SpringSection] = Field(None, description="bias spring beside the hanging mass")
-    actuator: Actuator = Field(default_factory=lambda: VoltageActuatorSection(kind="voltage"))
+    actuator: Actuator = Field(default_factory=lambda: VoltageActuatorSection(kind="voltage"),
+                               description="the drive: voltage (the thesis rig) or pwm (a duty on a supply)")
     thermocouple: ThermocoupleSection = Field(default_factory=ThermocoupleSection)
     lvdt: LVDTSection = Field(default_factory=LVDTSection)
-    supply_v: tuple[float, Optional[float]] = (0.0, None)
-    initial_c: Optional[float] = None
+    supply_v: tuple[float, Optional[float]] = Field((0.0, None), description="[lowest, highest] voltage "
+                                                    "the supply delivers (null: no upper limit)")
+    initial_c: Optional[float] = Field(None, description="wire temperature at t = 0 (null: the ambient)")
     faults: list[FaultSection] = Field(default_factory=list)
 
     def make(self, loaded=None, path: tuple = ("plant",)) -> SimulatedWire:
