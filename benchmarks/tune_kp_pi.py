@@ -2,7 +2,7 @@
 the inverse controllers and KP + PI, on the simulated Flexinol rig (experiments/thesis/) and the
 thesis rig (experiments/thesis-rig/rig.yaml's plant).
 
-Every candidate is a normal spec run in memory (``tune_suite.simulate``: the spec's own
+Every candidate is a normal spec run in memory (``inmemory.simulate``: the spec's own
 reference, rig, seed and duration) scored by the RMS tracking error after 10 s (mm), the same
 score as ``benchmarks/tune_suite.py``. Grids run on ``--jobs`` processes.
 
@@ -41,7 +41,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
-from tune_suite import SUITE, grid, run_grid, score, simulate  # noqa: E402
+from inmemory import SUITE, grid, run_grid, score, simulate  # noqa: E402
 
 RIG = ROOT / "experiments" / "thesis-rig"
 MODELS = SUITE / "models"
@@ -51,7 +51,7 @@ def columns(loaded, names) -> tuple[dict[str, np.ndarray], object]:
     """Run a loaded spec in memory; its named columns and the plant."""
     from smaexp.build import build
     from smaexp.run.runner import run_loop
-    from tune_suite import MemorySink
+    from inmemory import MemorySink
 
     b = build(loaded)
     sink = MemorySink()
@@ -248,7 +248,7 @@ def cooling(rig: str) -> None:
 # -- the searches ----------------------------------------------------------------------------------
 
 def run_jobs(jobs, workers: int, top: int = 8, label: str = ""):
-    """``tune_suite.run_grid`` (best candidates per spec by RMS after 10 s), under a title."""
+    """``inmemory.run_grid`` (best candidates per spec by RMS after 10 s), under a title."""
     print(f"\n#### {label}")
     return run_grid(jobs, workers, 10.0, top=top)
 

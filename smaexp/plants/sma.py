@@ -13,6 +13,14 @@
 4. read the thermocouple and the LVDT (``smaexp.plants.sensors``), then apply sensor faults
    (``smaexp.plants.faults``).
 
+Drive (``actuator``, ``smaexp.plants.actuators``): the voltage itself (default), or a PWM
+switch on a supply, the command turned into the duty of equal mean power
+``duty = (V / supply_v)^2`` (clipped to ``[0, max_duty]``; the dataset then has a ``duty``
+channel in the row of the command, through the ``drive_channels``/``drive`` hook of
+``smaexp.protocols.Plant``, and ``supply_v`` in its metadata). Load: the hanging mass ``load_g``, and optionally a bias ``spring``
+(``smaexp.plants.loads``: the force grows with the displacement; each step then solves the
+implicit force-displacement-transformation equation).
+
 Inputs and outputs (Gymnasium-style table):
 
 =====================  ======  ===========  ======================================================
@@ -23,8 +31,11 @@ displacement           mm      measurement  LVDT, up positive; about 0 .. 17.2 m
 temperature            C       measurement  thermocouple; NaN on dropout, 1250 if open
 displacement_true      mm      truth        noise-free displacement
 temperature_true       C       truth        wire temperature
-current                A       truth        V / R(xi) actually flowing (0 after a wire break)
+current                A       truth        V / R(xi) actually flowing (0 after a wire break);
+                                            RMS current sqrt(duty) supply_v / R for PWM
 martensite_fraction    1       truth        xi in [0, 1]
+duty                   1       command      PWM only, a drive channel (recorded with the command
+                                            of its row, :meth:`SimulatedWire.drive`): 0 .. max_duty
 =====================  ======  ===========  ======================================================
 
 Speed: the step is pure Python floats and ``math`` (no numpy scalars), about 1.5-2 us; see
@@ -45,8 +56,10 @@ import numpy as np
 
 from smaexp.errors import SpecError
 from smaexp.protocols import Channel
+from smaexp.plants.actuators import DUTY, ActuatorParams
 from smaexp.plants.faults import (DEFAULT_OPEN_READING_C, DEFAULT_STOP_MM, ChannelFaults, Fault,
                                   edges, parse_faults)
+from smaexp.plants.loads import SpringLoad, SpringParams
 from smaexp.plants.sensors import LVDT, THERMOCOUPLE, NoisySensor, SensorParams
 from smaexp.plants.thermal import ThermalParams, WireParams, WireThermal
 from smaexp.plants.transformation import (GRAVITY_M_S2, MartensiteHysteresis, StrokeParams,
@@ -96,8 +109,12 @@ class SimulatedWire:
     - ``transformation``: :class:`TransformationParams` (As/Af/Ms/Mf, stress rates)
     - ``stroke``: :class:`StrokeParams` (recoverable strain, moduli)
     - ``load_g``: hanging mass (g), default 500, below Table 1's 1250 g maximum pull
+    - ``spring``: :class:`SpringParams` (rate, preload) of a bias spring beside the mass; None
+      (default) for none
+    - ``actuator``: :class:`ActuatorParams`, the drive (default voltage; or pwm on a supply)
     - ``thermocouple``, ``lvdt``: :class:`SensorParams`
-    - ``supply_v``: (V_min, V_max); V_max None gives Table 1's 1.75 A through the cold wire
+    - ``supply_v``: (V_min, V_max) of the voltage command; V_max None gives Table 1's 1.75 A
+      through the cold wire (a pwm actuator: its full drive, supply sqrt(max_duty))
     - ``initial_c``: initial wire temperature (C); None = ambient
     - ``faults``: :class:`Fault` objects or their spec mappings
     - ``seed``: noise seed used when ``reset`` gets none
@@ -112,6 +129,8 @@ class SimulatedWire:
                  transformation: TransformationParams | Mapping | None = None,
                  stroke: StrokeParams | Mapping | None = None,
                  load_g: float = 500.0,
+                 spring: SpringParams | Mapping | None = None,
+                 actuator: ActuatorParams | Mapping | None = None,
                  thermocouple: SensorParams | Mapping | None = None,
                  lvdt: SensorParams | Mapping | None = None,
                  supply_v: tuple[float, float | None] = (0.0, None),
@@ -123,6 +142,8 @@ class SimulatedWire:
         self.transformation = transformation
         self.stroke = stroke
         self.load_g = load_g
+        self.spring = spring
+        self.actuator = actuator
         self.thermocouple = thermocouple
         self.lvdt = lvdt
         self.supply_v = supply_v
@@ -130,37 +151,64 @@ class SimulatedWire:
         self.faults = faults
         self.seed = seed
 
+        self._configure(wire, thermal, transformation, stroke, load_g, spring, actuator, supply_v,
+                        initial_c)
+        tcp = _coerce(SensorParams, THERMOCOUPLE if thermocouple is None else thermocouple, "thermocouple")
+        lvp = _coerce(SensorParams, LVDT if lvdt is None else lvdt, "lvdt")
+        if not isinstance(seed, (int, np.integer)) or isinstance(seed, bool):
+            raise SpecError(f"expected an integer seed, got {seed!r}", key="seed")
+        self._faults = parse_faults(faults)
+        self._edges = edges(self._faults)
+        self._tc = NoisySensor(tcp)
+        self._lv = NoisySensor(lvp)
+        self._tf = ChannelFaults()
+        self._df = ChannelFaults()
+        # bound methods of the hot path, looked up once
+        self._update = self.hysteresis.update
+        self._slope = self.hysteresis.slope
+        self._read_t = self._tc.read
+        self._read_d = self._lv.read
+        self.reset()
+
+    def _configure(self, wire, thermal, transformation, stroke, load_g, spring, actuator, supply_v,
+                   initial_c) -> None:
+        """Check the physical parameters and compute the hot path's constants (no sensors, no
+        state): all that the compiled kernel needs (``smaexp.plants.wire_sim.pack``)."""
+        self.load_g = load_g
+        self.initial_c = initial_c
         self._wp = _coerce(WireParams, wire, "wire")
         self._thp = _coerce(ThermalParams, thermal, "thermal")
         self._trp = _coerce(TransformationParams, transformation, "transformation")
         self._stp = _coerce(StrokeParams, stroke, "stroke")
-        tcp = _coerce(SensorParams, THERMOCOUPLE if thermocouple is None else thermocouple, "thermocouple")
-        lvp = _coerce(SensorParams, LVDT if lvdt is None else lvdt, "lvdt")
+        self._act = _coerce(ActuatorParams, actuator, "actuator")
+        spp = None if spring is None else _coerce(SpringParams, spring, "spring")
         if isinstance(load_g, bool) or not isinstance(load_g, (int, float)) or not (0 <= load_g < 1e5):
             raise SpecError(f"expected a mass in grams >= 0, got {load_g!r}", key="load_g")
         try:
             lo, hi = supply_v
         except (TypeError, ValueError):
             raise SpecError(f"expected [V_min, V_max], got {supply_v!r}", key="supply_v") from None
-        hi = self._wp.max_voltage_v if hi is None else hi
+        if hi is None:
+            hi = self._act.max_voltage_v() if self._act.pwm else self._wp.max_voltage_v
         if not (isinstance(lo, (int, float)) and isinstance(hi, (int, float)) and 0 <= lo < hi
                 and math.isfinite(hi)):
             raise SpecError(f"expected 0 <= V_min < V_max (finite), got {supply_v!r}", key="supply_v")
         if initial_c is not None and not (isinstance(initial_c, (int, float)) and -100 < initial_c < 1000):
             raise SpecError(f"expected a temperature in (-100, 1000) C, got {initial_c!r}", key="initial_c")
-        if not isinstance(seed, (int, np.integer)) or isinstance(seed, bool):
-            raise SpecError(f"expected an integer seed, got {seed!r}", key="seed")
         self._lo = float(lo)
         self._hi = float(hi)
-        self._faults = parse_faults(faults)
-        self._edges = edges(self._faults)
-
+        self._pwm = self._act.pwm
+        if self._pwm:
+            self._vs = float(self._act.supply_v)
+            self._vs2 = self._vs * self._vs
+            self._max_duty = float(self._act.max_duty)
+            self.drive_channels = (DUTY,)
+        self._spring = None if spp is None else SpringLoad(
+            spp, self._wp.length_mm, self._wp.area_m2, self._stp.e_martensite_gpa,
+            self._stp.e_austenite_gpa, self._stp.elastic, self._trp.c_m_mpa_per_c)
+        self._preload = 0.0 if spp is None else float(spp.preload_n)
         self.thermal_model = WireThermal(self._wp, self._thp)
         self.hysteresis = MartensiteHysteresis(self._trp, self._stress_mpa(load_g))
-        self._tc = NoisySensor(tcp)
-        self._lv = NoisySensor(lvp)
-        self._tf = ChannelFaults()
-        self._df = ChannelFaults()
         # constant coefficients of the hot path (plain floats)
         wp = self._wp
         self._cap = self.thermal_model.heat_capacity_j_k
@@ -169,25 +217,22 @@ class SimulatedWire:
         self._ha1 = self._thp.h_slope_w_m2k2 * wp.surface_m2
         self._r_m = wp.resistance_ohm
         self._dr = wp.resistance_ohm * (wp.austenite_resistance_ratio - 1.0)
-        # bound methods of the hot path, looked up once
-        self._update = self.hysteresis.update
-        self._slope = self.hysteresis.slope
-        self._read_t = self._tc.read
-        self._read_d = self._lv.read
-        self.reset()
 
     # -- helpers -----------------------------------------------------------------------------
 
     def _stress_mpa(self, mass_g: float) -> float:
-        return mass_g * 1e-3 * GRAVITY_M_S2 / self._wp.area_m2 * 1e-6
+        return (mass_g * 1e-3 * GRAVITY_M_S2 + self._preload) / self._wp.area_m2 * 1e-6
 
     def _set_load(self, mass_g: float) -> None:
         self._mass = mass_g
         self.hysteresis.set_stress(self._stress_mpa(mass_g))
         wp = self._wp
+        pre = self._preload
         self._d0, self._d1 = displacement_coefficients(
-            wp.length_mm, wp.area_m2, mass_g * 1e-3 * GRAVITY_M_S2,
-            self.load_g * 1e-3 * GRAVITY_M_S2, self._stp)
+            wp.length_mm, wp.area_m2, mass_g * 1e-3 * GRAVITY_M_S2 + pre,
+            self.load_g * 1e-3 * GRAVITY_M_S2 + pre, self._stp)
+        if self._spring is not None:
+            self._spring.set_coefficients(self._d0, self._d1)
         self._shift = self.hysteresis.shift_c
         self._zlo, self._zhi = self.hysteresis.zone
 
@@ -215,6 +260,26 @@ class SimulatedWire:
     def broken(self) -> bool:
         return self._broken
 
+    def run_metadata(self) -> dict[str, float]:
+        """What a run of this plant adds to meta.json (and the session to the Parquet schema):
+        the supply voltage of a PWM drive (``supply_v``, V)."""
+        return {"supply_v": self._vs} if self._pwm else {}
+
+    def drive(self, voltage: float) -> dict[str, float]:
+        """The drive channels recorded with a command (``protocols.Plant``'s optional hook): a
+        PWM wire's ``duty`` for ``voltage``, what :meth:`step` applies (a broken wire takes no
+        current, but its switch still switches)."""
+        if not self._pwm:
+            return {}
+        v = voltage
+        if not v >= self._lo:  # also NaN
+            v = self._lo
+        elif v > self._hi:
+            v = self._hi
+        duty = v / self._vs
+        duty = duty * duty
+        return {"duty": self._max_duty if duty > self._max_duty else duty}
+
     # -- protocol ----------------------------------------------------------------------------
 
     def reset(self, *, seed: int | None = None) -> dict[str, float]:
@@ -228,11 +293,18 @@ class SimulatedWire:
         self._broken = False
         self._stop = DEFAULT_STOP_MM
         self._set_load(self.load_g)
-        self._xi = self.hysteresis.reset(t0)
+        sp = self._spring
+        if sp is None:
+            self._xi = self.hysteresis.reset(t0)
+            disp = self._d0 + self._d1 * self._xi
+        else:
+            as_u, af_u = self.hysteresis.effective_thresholds()[:2]
+            u0 = sp.reset_effective(t0 - self._shift, as_u, af_u)
+            self._xi = self.hysteresis.reset(u0 + self._shift)
+            disp = sp.displacement(self._xi)
         self._T = t0
         ss = np.random.SeedSequence(self.seed if seed is None else seed)
         s_tc, s_lv = ss.spawn(2)
-        disp = self._d0 + self._d1 * self._xi
         # the thermocouple junction loses heat to the ambient (sensors.py)
         self._tc.reset(np.random.default_rng(s_tc), t0, reference=self._amb)
         self._lv.reset(np.random.default_rng(s_lv), disp)
@@ -277,18 +349,35 @@ class SimulatedWire:
         r = self._r_m + self._dr * (1.0 - xi)
         dta = temp - amb
         ha = self._ha0 + self._ha1 * abs(dta)
-        p = v * v / r
+        if self._pwm:
+            duty = v / self._vs
+            duty = duty * duty
+            if duty > self._max_duty:
+                duty = self._max_duty
+            p = duty * self._vs2 / r
+        else:
+            p = v * v / r
+        sp = self._spring
         cap = self._cap
         if self._lat > 0.0:
-            u = temp - self._shift
-            if self._zlo < u < self._zhi:
-                cap += self._lat * self._slope(1 if p > ha * dta else -1)
+            if sp is None:
+                u = temp - self._shift
+                if self._zlo < u < self._zhi:
+                    cap += self._lat * self._slope(1 if p > ha * dta else -1)
+            else:
+                u = temp - self._shift - sp.shift_per_mm * sp.displacement(xi)
+                if self._zlo < u < self._zhi:
+                    cap += self._lat * sp.path_slope(self._slope(1 if p > ha * dta else -1), xi)
         t_inf = amb + p / ha
         temp = t_inf + (temp - t_inf) * math.exp(-ha / cap * dt)
         self._T = temp
-        xi = self._update(temp)
+        if sp is None:
+            xi = self._update(temp)
+            disp = self._stop if self._broken else self._d0 + self._d1 * xi
+        else:
+            xi = self._update(sp.solve(self.hysteresis, temp - self._shift) + self._shift)
+            disp = self._stop if self._broken else sp.displacement(xi)
         self._xi = xi
-        disp = self._stop if self._broken else self._d0 + self._d1 * xi
         yt = self._read_t(temp, dt)
         if self._tf.active:
             yt = self._tf.apply(yt)
@@ -298,7 +387,9 @@ class SimulatedWire:
         self._last_temp = yt
         self._last_disp = yd
         return {"displacement": yd, "temperature": yt, "displacement_true": disp,
-                "temperature_true": temp, "current": v / r, "martensite_fraction": xi}
+                "temperature_true": temp,
+                "current": math.sqrt(duty) * self._vs / r if self._pwm else v / r,
+                "martensite_fraction": xi}
 
     # -- faults ------------------------------------------------------------------------------
 

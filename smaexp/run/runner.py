@@ -5,9 +5,15 @@ reference ``r(t_k)``, the measurement taken at ``t_k`` (from ``reset`` for k = 0
 previous plant step), and the command computed from them, which the plant then applies over
 ``[t_k, t_k + dt)``. A run of ``duration`` has ``n = round(duration / dt)`` rows.
 
-Cost: the loop body is plain Python; plants and controllers return fresh dicts, which the loop
-keeps and turns into column arrays once per block (cheaper than per-sample appends). Blocks go
-to the sinks every ``block_rows`` steps and at least every ``max_block_wall_s`` of wall time.
+Structure (memory flat in run length): the run goes in blocks of at most ``block_rows`` steps.
+For each block the loop evaluates the reference over the block (:mod:`smaexp.run.reference`),
+has an *executor* take the steps, and hands the block's columns to the sinks; nothing that
+grows with the run is kept. The executor runs up to 64 steps per call (one with a real-time
+pacer); between calls the loop paces against the wall clock (``pace``) and ends a block early
+once ``max_block_wall_s`` of wall time has passed, so sinks see data at least that often. The
+executor (:mod:`smaexp.run.steps`; :class:`~smaexp.run.steps.PythonSteps` by default: one Python
+call of the controller, the safety check and the plant per step) is the seam for another one,
+a compiled loop, say: the reference, the sinks and the pacing stay here.
 """
 
 from __future__ import annotations
@@ -16,12 +22,15 @@ import math
 import signal
 import threading
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Any, Callable, Sequence
 
 import numpy as np
 
 from ..protocols import Channel, Controller, Plant, PlantFault, Sink
+from .reference import NonFiniteReference, as_reference, first_not_finite
+from .steps import PythonSteps
 
 TIME = Channel("t", "s", "time", "time since the start of the run")
 REFERENCE = Channel("reference", "", "reference", "the reference signal the controller tracks")
@@ -49,22 +58,47 @@ class LoopResult:
 
 
 class StopFlag:
-    """Set from a signal handler; read by the loop once per step."""
+    """Set from a signal handler; read by the loop once per step.
+
+    ``held()``: a block that must be handed to every sink whole (or not at all) runs inside it;
+    a second signal arriving meanwhile raises its ``KeyboardInterrupt`` when the block is done,
+    so no block is written twice, lost between the executor and the sinks, or given to one sink
+    and not the next."""
 
     def __init__(self) -> None:
         self.signal: str | None = None
         self.count = 0
+        self._held = 0
+        self._pending = False
 
     def set(self, name: str) -> None:
         self.count += 1
         self.signal = self.signal or name
 
+    def interrupt(self) -> None:
+        """What a second signal does: ``KeyboardInterrupt`` now, or when ``held()`` ends."""
+        if self._held:
+            self._pending = True
+        else:
+            raise KeyboardInterrupt(self.signal or "SIGINT")
+
+    @contextmanager
+    def held(self):
+        self._held += 1
+        try:
+            yield
+        finally:
+            self._held -= 1
+            if self._pending and not self._held:
+                self._pending = False
+                raise KeyboardInterrupt(self.signal or "SIGINT")
+
 
 class interrupts:
     """Context manager: SIGINT/SIGTERM ask the loop to stop after the current step.
 
-    A second signal raises ``KeyboardInterrupt`` so the caller skips the rest of the cleanup
-    (the part files already written stay readable).
+    A second signal raises ``KeyboardInterrupt`` (see :meth:`StopFlag.held`) so the caller
+    skips the rest of the cleanup (the part files already written stay readable).
     """
 
     def __init__(self, flag: StopFlag):
@@ -72,10 +106,9 @@ class interrupts:
         self._old: dict[int, Any] = {}
 
     def _handler(self, signum, frame):
-        name = signal.Signals(signum).name
-        self.flag.set(name)
+        self.flag.set(signal.Signals(signum).name)
         if self.flag.count >= 2:
-            raise KeyboardInterrupt(name)
+            self.flag.interrupt()
 
     def __enter__(self):
         if threading.current_thread() is threading.main_thread():
@@ -101,13 +134,18 @@ def channels_of(reference_unit: str, plant: Plant, controller: Controller) -> li
     return chans
 
 
-def run_loop(*, reference: np.ndarray, dt: float, plant: Plant, controller: Controller,
-             safety: Any, sinks: Sequence[Sink], seed: int | None,
+def run_loop(*, reference, dt: float, plant: Plant, controller: Controller,
+             safety: Any, sinks: Sequence[Sink], seed: int | None, n_steps: int | None = None,
              stop: StopFlag | None = None, block_rows: int = 1000, max_block_wall_s: float = 0.1,
              on_block: Callable[[int, int], None] | None = None, pace: float | None = None,
-             pacer: Any = None) -> LoopResult:
-    """Run ``len(reference)`` steps. Sinks must already be open (with :func:`channels_of`'s
-    columns); the caller closes them.
+             pacer: Any = None, executor: Any = None) -> LoopResult:
+    """Run ``n_steps`` steps (default: ``len(reference)``). Sinks must already be open (with
+    :func:`channels_of`'s columns); the caller closes them.
+
+    ``reference`` is a signal (:mod:`smaexp.signals`, evaluated block by block at ``k dt``;
+    ``n_steps`` required) or an array of the run's reference values. A value that is not
+    finite fails the run at that step (see :mod:`smaexp.run.reference`; the session proves the
+    reference finite before the run starts).
 
     ``safety.check(t, meas, voltage) -> voltage`` may return 0 and set ``safety.trip``; the trip
     ends the run (aborted) after the zero-voltage row has been recorded.
@@ -119,88 +157,79 @@ def run_loop(*, reference: np.ndarray, dt: float, plant: Plant, controller: Cont
     at its absolute deadline; a missed-deadline burst ends the run like an interrupt (that
     step commands 0 V). A :class:`~smaexp.protocols.PlantFault` from the plant (a link fault)
     ends the run ``aborted``: a last row at the next step records NaN readings (no sample came)
-    and 0 V (none if the fault came after the last step). The plant's ``drive(voltage)`` channels are recorded with each command, and its
-    ``close()`` is called when the loop ends, whatever the outcome.
+    and 0 V (none if the fault came after the last step). The plant's ``drive(voltage)``
+    channels are recorded with each command, and its ``close()`` is called when the loop ends,
+    whatever the outcome.
+
+    ``executor`` takes the steps (:mod:`smaexp.run.steps`; default
+    :class:`~smaexp.run.steps.PythonSteps` over ``plant``, ``controller``, ``safety``, ``pacer``).
     """
-    n = len(reference)
-    ref = reference.tolist()
+    refs = as_reference(reference, dt, n_steps)
+    n = refs.n
     stop = stop or StopFlag()
-    plant_names = [c.name for c in plant.channels]
-    drive = getattr(plant, "drive", None) if getattr(plant, "drive_channels", ()) else None
-    ctrl_names = ["voltage"] + [c.name for c in getattr(plant, "drive_channels", ())] \
-        + [c.name for c in controller.channels]
-    check = safety.check if safety is not None else None
+    ex = executor if executor is not None else PythonSteps(plant, controller, safety, stop, dt, pacer)
+    chunk = 1 if pacer is not None else 64  # live: blocks go out by wall time at every step
 
-    metas: list[dict] = []
-    cmds: list[dict] = []
     status, reason, interrupt = "completed", None, None
-    k0 = k = 0
-    t_start = time.perf_counter()
-    t_block = t_start
     block = max(1, int(block_rows))
-    step_c = controller.step
-    step_p = plant.step
-    wall_mask = 0 if pacer is not None else 63  # live: blocks go out by wall time at every step
+    k = 0                      # steps taken
+    emitted = 0                # steps handed to the sinks
+    r, r0 = np.zeros(0), 0     # the current block's reference values, from step r0
+    t_start = t_block = time.perf_counter()
 
-    def emit(now: float) -> None:
-        nonlocal metas, cmds, k0, t_block
-        _emit(sinks, k0, k, dt, ref, metas, cmds, plant_names, ctrl_names)
-        metas, cmds, k0, t_block = [], [], k, now
+    def emit() -> None:  # the rows taken since the last call, to every sink, exactly once
+        nonlocal emitted, t_block
+        with stop.held():
+            rows, cols = ex.take()
+            if not rows:
+                return
+            k0, k1 = emitted, emitted + rows
+            ref = r[max(k0 - r0, 0):k1 - r0]
+            if ref.size < rows:  # a plant fault's row after the block's last step
+                ref = np.concatenate([ref, refs.values(k1 - (rows - ref.size), k1)])
+            emitted, t_block = k1, time.perf_counter()
+            _emit(sinks, k0, k1, dt, ref, cols)
         if on_block is not None:
-            on_block(k, n)
+            on_block(k1, n)
 
     try:
-        meas = plant.reset(seed=seed)
-        controller.reset()
+        ex.start(seed)
         t_start = t_block = time.perf_counter()
-        if pacer is not None:
-            pacer.start()
+        bad = None
         while k < n:
-            t = k * dt
-            behind = pacer.wait(k) if pacer is not None else None
-            cmd = step_c(t, ref[k], meas, dt)
-            if check is not None:
-                v = check(t, meas, cmd["voltage"])
-                if v != cmd["voltage"]:
-                    cmd = dict(cmd)
-                    cmd["voltage"] = v
-            if stop.signal is not None:  # interrupted: this step commands 0 V, then the run ends
-                cmd = dict(cmd)
-                cmd["voltage"] = 0.0
-                status, reason, interrupt = "aborted", f"interrupted by {stop.signal}", stop.signal
-            elif behind is not None:  # a missed-deadline burst: this step commands 0 V, then the run ends
-                cmd = dict(cmd)
-                cmd["voltage"] = 0.0
-                status, reason = "aborted", behind
-            if drive is not None:
-                cmd = {**cmd, **drive(cmd["voltage"])}
-            metas.append(meas)
-            cmds.append(cmd)
-            k += 1
-            if interrupt is not None or behind is not None:
-                break
-            if check is not None and safety.trip is not None:
-                status, reason = "aborted", safety.trip["reason"]
-                break
-            meas = step_p(cmd["voltage"], dt)
-            if k - k0 >= block:
-                emit(time.perf_counter())
-            elif (k & wall_mask) == 0:  # every 64 steps (paced: every step): pacing, blocks by wall time
+            k1 = min(k + block, n)
+            r, r0 = refs.values(k, k1), k
+            bad = first_not_finite(r)
+            if bad is not None:  # run up to it, then fail
+                k1 = k + bad
+            while k < k1:  # up to the next multiple of 64 steps per call
+                k += ex.run(k, r, k - r0, min(((k // chunk) + 1) * chunk, k1) - k)
+                if ex.end is not None:
+                    break
                 now = time.perf_counter()
-                if pace is not None:
+                if pace is not None:  # every 64 steps: pacing, and blocks by wall time
                     ahead = k * dt / pace - (now - t_start)
                     if ahead > 0:
                         time.sleep(min(ahead, max_block_wall_s))
                         now = time.perf_counter()
                 if now - t_block >= max_block_wall_s:
-                    emit(now)
-    except PlantFault as exc:  # the rig's link failed: no sample for step k; record it at 0 V
+                    break
+            emit()
+            if ex.end is not None:
+                break
+            if bad is not None:
+                raise NonFiniteReference(k * dt)
+        if ex.end == "interrupt":
+            interrupt = stop.signal
+            status, reason = "aborted", f"interrupted by {interrupt}"
+        elif ex.end == "behind":
+            status, reason = "aborted", ex.behind
+        elif ex.end == "trip":
+            status, reason = "aborted", safety.trip["reason"]
+    except PlantFault as exc:  # the rig's link failed: no sample for the next step; record it at 0 V
         status, reason = "aborted", str(exc)
-        if k < n and len(metas) == len(cmds):
-            metas.append(dict.fromkeys(plant_names, math.nan))
-            cmds.append({**dict.fromkeys(ctrl_names, math.nan), "voltage": 0.0,
-                         **(drive(0.0) if drive is not None else {})})
-            k += 1
+        if emitted + ex.buffered() < n:
+            ex.fault_row()
     except KeyboardInterrupt as exc:  # a second signal: stop at once, keep what is buffered
         interrupt = str(exc) or "SIGINT"
         status, reason = "aborted", f"interrupted by {interrupt} (cleanup skipped)"
@@ -208,7 +237,7 @@ def run_loop(*, reference: np.ndarray, dt: float, plant: Plant, controller: Cont
         status, reason = "failed", f"{type(exc).__name__}: {exc}"
     wall = time.perf_counter() - t_start
     if status != "completed":
-        _drive_zero(step_p, dt)
+        ex.drive_zero()
     close = getattr(plant, "close", None)
     if close is not None:  # hardware: drive 0 and release it (a rig's port)
         try:
@@ -216,35 +245,19 @@ def run_loop(*, reference: np.ndarray, dt: float, plant: Plant, controller: Cont
         except Exception as exc:  # noqa: BLE001 - a run that ended otherwise keeps its first reason
             if status == "completed":
                 status, reason = "failed", f"closing the plant: {type(exc).__name__}: {exc}"
-    if k > k0:
-        try:
-            emit(time.perf_counter())
-        except Exception as exc:  # a sink that failed in the loop fails here again: keep the first reason
-            if status == "completed" or reason is None:
-                status, reason = "failed", f"{type(exc).__name__}: {exc}"
-    return LoopResult(status=status, reason=reason, n_steps=k, wall_s=wall,
+    try:
+        emit()  # rows taken since the last block (a fault, a failure or a second signal in mid-block)
+    except Exception as exc:  # a sink failing now: keep the first reason
+        if status == "completed" or reason is None:
+            status, reason = "failed", f"{type(exc).__name__}: {exc}"
+    return LoopResult(status=status, reason=reason, n_steps=emitted, wall_s=wall,
                       trip=getattr(safety, "trip", None), interrupt=interrupt, dt=dt)
 
 
-def _drive_zero(step_p, dt: float) -> None:
-    """Apply 0 V once more after a run that did not complete (a trip, an interrupt, a failure):
-    the last recorded command was 0 V (or the run failed) and the plant must get it too; on a
-    live rig this is what switches the heater off. Its measurement is not recorded."""
-    try:
-        step_p(0.0, dt)
-    except Exception:  # noqa: BLE001 - the run is already ending for another reason
-        pass
-
-
-def _emit(sinks, k0, k1, dt, ref, metas, cmds, plant_names, ctrl_names) -> None:
-    k1 = k0 + min(len(metas), len(cmds), k1 - k0)  # an interrupt may land between two appends
-    metas, cmds = metas[:k1 - k0], cmds[:k1 - k0]
+def _emit(sinks, k0: int, k1: int, dt: float, ref: np.ndarray, cols: dict[str, np.ndarray]) -> None:
     steps = np.arange(k0, k1, dtype=np.int64)
-    block: dict[str, np.ndarray] = {"t": steps * dt, "reference": np.asarray(ref[k0:k1], dtype=np.float64)}
-    for name in plant_names:
-        block[name] = np.array([m[name] for m in metas], dtype=np.float64)
-    for name in ctrl_names:
-        block[name] = np.array([c[name] for c in cmds], dtype=np.float64)
+    block: dict[str, np.ndarray] = {"t": steps * dt, "reference": ref}
+    block.update(cols)
     block["step"] = steps
     for s in sinks:
         s.write(block)

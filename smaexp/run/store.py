@@ -9,10 +9,8 @@ Layout of one run (``<data>/runs/<run_id>/``)::
     meta.json           identity, status, provenance, timing, metrics (atomic rewrites)
     models/             model files a run produced
 
-Why parts: a Parquet file is readable only once its footer is written at close. A run that is
-killed (SIGKILL, a crash, a power cut) must keep what it had, so rows go first into small
-complete part files; ``load_signals`` reads either form, and ``compact`` turns parts into
-``signals.parquet`` (done at close, or later by ``smaexp runs --repair``).
+The dataset itself (the Parquet sink, the merge of the parts, reading it a row group at a
+time) is :mod:`smaexp.run.dataset`; its names are re-exported here.
 """
 
 from __future__ import annotations
@@ -25,18 +23,14 @@ import shutil
 import socket
 import time
 from pathlib import Path
-from typing import Any, Mapping, Sequence
-
-import numpy as np
-import pyarrow as pa
-import pyarrow.parquet as pq
+from typing import Any, Mapping
 
 from ..errors import DataFileError, RunNotFound, SmaexpError
-from ..protocols import Channel
-from .files import atomic_write, atomic_write_json
+from .dataset import (PARTS, ROW_GROUP_ROWS, SIGNALS, ParquetSink, arrow_schema,  # noqa: F401
+                      channel_units, compact, iter_signals, load_signals, read_signals_table,
+                      signals_rows, signals_schema)
+from .files import atomic_write_json
 
-SIGNALS = "signals.parquet"
-PARTS = "signals.parts"
 META = "meta.json"
 SPEC = "spec.yaml"
 
@@ -100,102 +94,6 @@ def new_run_dir(data_root: str | os.PathLike, name: str) -> tuple[str, Path]:
     raise DataFileError("could not create a unique run folder", file=str(root))
 
 
-# ---------------------------------------------------------------------------- the Parquet sink
-
-def arrow_schema(channels: Sequence[Channel], meta: Mapping[str, str] | None = None) -> pa.Schema:
-    """Arrow schema of the dataset: float64 columns with unit, role and description metadata."""
-    fields = [pa.field(c.name, pa.float64(), nullable=False,
-                       metadata={"unit": c.unit, "role": c.role, "description": c.description})
-              for c in channels]
-    return pa.schema(fields, metadata={k: str(v) for k, v in (meta or {}).items()})
-
-
-class ParquetSink:
-    """The data-saving sink. Its errors are never swallowed: they stop the run.
-
-    Rows arrive in blocks; a part file is written when ``part_rows`` rows are buffered or
-    ``flush_interval_s`` of wall time has passed since the last part, whichever comes first.
-    ``close`` writes the remaining rows and compacts the parts into ``signals.parquet``.
-    """
-
-    def __init__(self, run_dir: Path, *, flush_interval_s: float = 1.0, part_rows: int = 200_000,
-                 on_flush=None):
-        self.run_dir = Path(run_dir)
-        self.flush_interval_s = flush_interval_s
-        self.part_rows = part_rows
-        self.on_flush = on_flush
-        self.rows_written = 0
-        self.last_t: float | None = None
-        #: key/value pairs added to the compacted file's schema metadata (status, safety trip)
-        self.extra_metadata: dict[str, str] = {}
-
-    def open(self, run_id: str, channels: Sequence[Channel], meta: Mapping[str, object]) -> None:
-        self.schema = arrow_schema(channels, {"smaexp.run_id": run_id})
-        self.names = [c.name for c in channels]
-        (self.run_dir / PARTS).mkdir(exist_ok=True)
-        self._blocks: list[Mapping[str, np.ndarray]] = []
-        self._buffered = 0
-        self._n_parts = 0
-        self._last_flush = time.perf_counter()
-
-    def write(self, block: Mapping[str, np.ndarray]) -> None:
-        self._blocks.append(block)
-        self._buffered += len(block["t"])
-        if self._buffered >= self.part_rows or time.perf_counter() - self._last_flush >= self.flush_interval_s:
-            self.flush()
-
-    def flush(self) -> None:
-        if self._buffered:
-            cols = [pa.array(np.concatenate([np.asarray(b[n], dtype=np.float64) for b in self._blocks]))
-                    for n in self.names]
-            table = pa.Table.from_arrays(cols, schema=self.schema)
-            part = self.run_dir / PARTS / f"part-{self._n_parts:05d}.parquet"
-            atomic_write(part, lambda tmp: pq.write_table(table, tmp))
-            self._n_parts += 1
-            self.rows_written += table.num_rows
-            self.last_t = float(self._blocks[-1]["t"][-1])
-            self._blocks.clear()
-            self._buffered = 0
-        self._last_flush = time.perf_counter()
-        if self.on_flush is not None:
-            self.on_flush(self)
-
-    def close(self, status: str) -> pa.Table | None:
-        """Write what is buffered and merge the parts; returns the dataset as written."""
-        self.flush()
-        md = {"smaexp.status": status, **self.extra_metadata}
-        table = compact(self.run_dir, md)
-        target = self.run_dir / SIGNALS
-        if table is None and not target.exists():  # not one row (a component failed at once)
-            empty = self.schema.empty_table()
-            table = empty.replace_schema_metadata({**(empty.schema.metadata or {}),
-                                                   **{k.encode(): str(v).encode() for k, v in md.items()}})
-            atomic_write(target, lambda tmp: pq.write_table(table, tmp))
-        return table
-
-
-def compact(run_dir: Path, metadata: Mapping[str, str] | None = None) -> pa.Table | None:
-    """Merge ``signals.parts/`` into ``signals.parquet`` (atomically), remove the parts, and
-    return the merged table (None if there were no parts)."""
-    run_dir = Path(run_dir)
-    parts_dir = run_dir / PARTS
-    parts = sorted(parts_dir.glob("part-*.parquet")) if parts_dir.is_dir() else []
-    target = run_dir / SIGNALS
-    if not parts:
-        if parts_dir.is_dir():
-            shutil.rmtree(parts_dir, ignore_errors=True)
-        return None
-    tables = [pq.read_table(p) for p in parts]
-    table = pa.concat_tables(tables)
-    if metadata:
-        md = dict(table.schema.metadata or {})
-        md.update({k.encode(): str(v).encode() for k, v in metadata.items()})
-        table = table.replace_schema_metadata(md)
-    atomic_write(target, lambda tmp: pq.write_table(table, tmp, row_group_size=65536))
-    shutil.rmtree(parts_dir, ignore_errors=True)
-    return table
-
-
 # ---------------------------------------------------------------------------- reading runs
 
 def read_meta(run_dir: Path) -> dict[str, Any]:
@@ -210,35 +108,6 @@ def read_meta(run_dir: Path) -> dict[str, Any]:
 
 def write_meta(run_dir: Path, meta: Mapping[str, Any]) -> None:
     atomic_write_json(Path(run_dir) / META, meta)
-
-
-def read_signals_table(run_dir: Path) -> pa.Table:
-    """The run's dataset as an Arrow table: ``signals.parquet``, or the parts of a dead run."""
-    run_dir = Path(run_dir)
-    target = run_dir / SIGNALS
-    try:
-        if target.exists():
-            return pq.read_table(target)
-        parts = sorted((run_dir / PARTS).glob("part-*.parquet"))
-        if parts:
-            return pa.concat_tables([pq.read_table(p) for p in parts])
-    except (OSError, pa.ArrowException) as exc:
-        raise DataFileError(f"dataset is corrupt or truncated ({str(exc).splitlines()[0]})",
-                            file=str(target)) from None
-    raise DataFileError("run has no dataset (no signals.parquet and no parts)", file=str(run_dir))
-
-
-def load_signals(run_dir: Path):
-    """The run's dataset as a pandas DataFrame."""
-    return read_signals_table(run_dir).to_pandas()
-
-
-def channel_units(table: pa.Table) -> dict[str, str]:
-    out = {}
-    for f in table.schema:
-        md = f.metadata or {}
-        out[f.name] = md.get(b"unit", b"").decode()
-    return out
 
 
 def _pid_alive(pid: int) -> bool:
@@ -272,25 +141,37 @@ def effective_status(meta: Mapping[str, Any]) -> str:
 
 
 def repair(run_dir: Path) -> dict[str, Any]:
-    """Close a run that left its rows in parts: merge them into ``signals.parquet``.
+    """Close a run that left its rows in parts: merge them into ``signals.parquet``, score it.
 
-    A run whose process died (``incomplete``) is marked ``incomplete`` for good, with the
-    number of samples recovered; an ``aborted`` or ``failed`` run (a second Ctrl-C, a full disk)
-    keeps its status. Returns the new meta."""
+    A run whose process died (``incomplete``) becomes ``aborted`` with a reason saying so and how
+    many samples were recovered (its metrics cover those); an ``aborted`` or ``failed`` run (a
+    second Ctrl-C, a full disk) keeps its status and reason. Either way the metrics are computed
+    from the merged dataset, as a run's own close would, and ``repaired_time`` is set. Returns
+    the new meta."""
+    from .session import tracking_metrics
+
     run_dir = Path(run_dir)
     meta = read_meta(run_dir)
     status = effective_status(meta)
     if status in ("running", "completed") or not (run_dir / PARTS).is_dir():
         raise SmaexpError(f"run is {status} with no parts to merge: nothing to repair", file=str(run_dir))
-    compact(run_dir, {"smaexp.status": status})
+    new_status = "aborted" if status == "incomplete" else status
+    compact(run_dir, {"smaexp.status": new_status})
+    from .artifacts import WEIGHTS_FILE, WEIGHTS_PARTS  # an adaptive controller's weights, if any
+    compact(run_dir, parts_dir=WEIGHTS_PARTS, target=WEIGHTS_FILE)
     try:
-        n = read_signals_table(run_dir).num_rows
+        n = signals_rows(run_dir)
     except DataFileError:
         n = 0
-    meta.update(status=status, n_samples=n, repaired_time=now_iso())
-    if status == "incomplete" and not meta.get("reason"):
-        meta["reason"] = (f"the run's process ended without closing the run (killed or crashed); "
-                          f"{n} samples recovered")
+    note = (f"the run's process ended without closing the run (killed or crashed); repaired by "
+            f"`smaexp runs --repair`: {n} samples recovered, metrics over those")
+    if status == "incomplete":
+        meta["reason"] = f"{meta['reason']}; {note}" if meta.get("reason") else note
+    meta.update(status=new_status, n_samples=n, repaired_time=now_iso(),
+                end_time=meta.get("end_time") or now_iso())
+    if n:
+        unit = ((meta.get("columns") or {}).get("reference") or {}).get("unit", "")
+        meta["metrics"] = tracking_metrics(run_dir, meta, unit)
     write_meta(run_dir, meta)
     return meta
 
@@ -310,26 +191,15 @@ def list_runs(data_root: str | os.PathLike) -> list[dict[str, Any]]:
         meta["status"] = effective_status(meta)
         meta["path"] = str(d)
         out.append(meta)
+    # folder names sort by the second a run started; within a second, the meta's start time
+    out.sort(key=lambda m: (Path(m["path"]).name[:15], str(m.get("start_time") or ""), Path(m["path"]).name))
     return out
 
 
 def find_run(data_root: str | os.PathLike, ref: str) -> Path:
-    """A run folder by id, unique id prefix or suffix, path, or name (the latest of that name)."""
-    p = Path(ref)
-    if p.is_dir() and (p / META).exists():
-        return p
-    root = runs_dir(data_root)
-    if (root / ref).is_dir():
-        return root / ref
-    matches = [d for d in (root.iterdir() if root.is_dir() else []) if d.is_dir()
-               and (d.name.startswith(ref) or d.name.endswith(ref))]
-    if len(matches) == 1:
-        return matches[0]
-    if not matches:  # a run name: the latest run of that name
-        named = sorted(d for d in (root.iterdir() if root.is_dir() else [])
-                       if d.is_dir() and f"-{_slug(ref)}-" in d.name)
-        if named:
-            return named[-1]
-        raise RunNotFound(f"no run '{ref}' (see `smaexp runs`)", file=str(root))
-    raise RunNotFound(f"'{ref}' matches {len(matches)} runs: " + ", ".join(m.name for m in matches[:5]),
-                      file=str(root))
+    """A run folder by id, unique id prefix or suffix, folder, or name (``NAME``: its newest
+    completed run; ``NAME@STATUS``, ``NAME~N``): the grammar of :mod:`smaexp.run.refs`, which
+    also tells listeners which run a name picked."""
+    from .refs import resolve
+
+    return resolve(data_root, ref).path
