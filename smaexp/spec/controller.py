@@ -9,7 +9,9 @@ from pydantic import Field, model_validator
 from ..control import pid
 from .base import Section, param
 from .controller_duty import OpenLoopDutyCtrl
-from .controller_inverse import IdentifyGloMapCtrl, IdentifyKPCtrl, InverseGloMapCtrl, InverseKPCtrl
+from .controller_inverse import (IdentifyGloMapCtrl, IdentifyKPCtrl, InverseGloMapCtrl, InverseKPCtrl,
+                                 OracleCtrl)
+from .controller_kp_pi import InverseKPPICtrl
 
 
 class _Ctrl(Section):
@@ -66,5 +68,6 @@ class OpenLoopCtrl(_Ctrl):
     reference_unit = "V"
 
 
-Controller = Annotated[Union[DisplacementPIDCtrl, TemperaturePIDCtrl, OpenLoopCtrl, InverseKPCtrl, InverseGloMapCtrl, IdentifyKPCtrl, IdentifyGloMapCtrl, OpenLoopDutyCtrl],
+Controller = Annotated[Union[DisplacementPIDCtrl, TemperaturePIDCtrl, OpenLoopCtrl, InverseKPCtrl, InverseGloMapCtrl,
+                             IdentifyKPCtrl, IdentifyGloMapCtrl, OpenLoopDutyCtrl, OracleCtrl, InverseKPPICtrl],
                        Field(discriminator="kind")]

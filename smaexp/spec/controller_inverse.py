@@ -28,6 +28,7 @@ from typing import ClassVar, Literal, Optional
 from pydantic import Field, model_validator
 
 from ..control import inverse
+from ..control.oracle import OracleInverseController, WireTruth
 from ..control.pid import TemperaturePID
 from ..errors import ModelFileError, SmaexpError
 from ..models.files import load_model
@@ -36,7 +37,7 @@ from ..models.kp import KPModel
 from .base import Section, param
 
 __all__ = ["TempPIDSection", "InverseKPCtrl", "InverseGloMapCtrl", "IdentifyKPCtrl",
-           "IdentifyGloMapCtrl"]
+           "IdentifyGloMapCtrl", "OracleCtrl"]
 
 
 class TempPIDSection(Section):
@@ -91,7 +92,7 @@ class _InverseCtrl(Section):
         return self._controller(self._fresh_model(), ambient_c=(20.0 if self.ambient_c is None else self.ambient_c),
                                 weights_every_s=0.1, source=None)
 
-    def make_for(self, *, plant, loaded, path: tuple = ("controller",)):
+    def make_for(self, *, plant, loaded, path: tuple = ("controller",), **extra):
         ambient = self.ambient_c
         if ambient is None:
             ambient = float(getattr(plant, "ambient_c", 20.0))
@@ -113,7 +114,7 @@ class _InverseCtrl(Section):
             source = {"model_file": str(file), "source_runs": list(prov.get("source_runs", []))}
         try:
             return self._controller(model, ambient_c=ambient, weights_every_s=every,
-                                    source=source)
+                                    source=source, **extra)
         except SmaexpError as exc:
             key = getattr(exc, "key", None)
             raise loaded.error(exc.message, path + ((key,) if key else ())) from None
@@ -135,6 +136,10 @@ class _KPFields(_InverseCtrl):
     gamma: float = param(10.0, ge=0, unit="1", description="adaptation gain, eq. (25) (Ch. VI-A: 10)")
     bounds: Literal["nonnegative", "eq29", "none"] = Field(
         "nonnegative", description="projection, eq. (26): nonnegative (Ch. VI-A), eq29, none")
+    command_history: Literal["wire", "reference"] = Field(
+        "wire", description="the command memory's history: wire = the measured displacement's "
+                            "(T_cmd = H^-1(r | wire)), reference = the reference's (Fig. 20 "
+                            "read literally)")
 
     def _fresh_model(self) -> KPModel:
         rng = tuple(self.input_range_mm) if self.input_range_mm is not None else (0.0, 18.0)
@@ -152,7 +157,8 @@ class _KPFields(_InverseCtrl):
             model, gamma=self.gamma, bounds=self.bounds, adapt=self.adapt,
             temp_pid=self.temp_pid.make(), mode=type(self).mode, ambient_c=ambient_c,
             max_temperature_cmd_c=self.max_temperature_cmd_c, weights_every_s=weights_every_s,
-            adapt_range=self.adapt_range_mm, model_source=source)
+            adapt_range=self.adapt_range_mm, model_source=source,
+            command_history=self.command_history)
 
 
 class _GloMapFields(_InverseCtrl):
@@ -170,6 +176,25 @@ class _GloMapFields(_InverseCtrl):
     rate_lead_s: float = Field(0.0, ge=0, description="T_cmd += rate_lead_s g12(dr/dt); 0 = "
                                                       "identification only")
     rate_tau_s: float = Field(0.05, gt=0, description="rate filter time constant (s)")
+    cooling_model_file: Optional[str] = Field(
+        None, description="a second g11 for the cooling branch (ours): the command follows the "
+                          "branch the wire must take (relative to the spec's folder)")
+    branch_band_mm: float = Field(0.5, gt=0, description="blend width between the branches (mm)")
+
+    def make(self):
+        if self.cooling_model_file is not None:
+            raise ValueError("a cooling_model_file needs the spec's folder: build through make_for")
+        return super().make()
+
+    def make_for(self, *, plant, loaded, path: tuple = ("controller",)):
+        cooling = None
+        if self.cooling_model_file is not None:
+            file = loaded.resolve(self.cooling_model_file)
+            try:
+                cooling, _ = load_model(file, expected_kind="glomap")
+            except ModelFileError as exc:
+                raise loaded.error(str(exc), path + ("cooling_model_file",)) from None
+        return super().make_for(plant=plant, loaded=loaded, path=path, cooling=cooling)
 
     def _fresh_model(self) -> GloMapModel:
         rng = tuple(self.input_range_mm) if self.input_range_mm is not None else (0.0, 15.0)
@@ -192,13 +217,14 @@ class _GloMapFields(_InverseCtrl):
         self._mismatch("input_range_mm", rng, tuple(float(v) for v in model.input_range))
         self._mismatch("thesis_form", self.thesis_form, bool(model.thesis_form))
 
-    def _controller(self, model, *, ambient_c, weights_every_s, source):
+    def _controller(self, model, *, ambient_c, weights_every_s, source, cooling=None):
         return inverse.InverseGloMapController(
             model, rate_model=self._rate(model), gain=self.gain, rate_gain=self.rate_gain,
             rate_lead_s=self.rate_lead_s, rate_tau_s=self.rate_tau_s, adapt=self.adapt,
             temp_pid=self.temp_pid.make(), mode=type(self).mode, ambient_c=ambient_c,
             max_temperature_cmd_c=self.max_temperature_cmd_c, weights_every_s=weights_every_s,
-            adapt_range=self.adapt_range_mm, model_source=source)
+            adapt_range=self.adapt_range_mm, model_source=source, cooling_model=cooling,
+            branch_band_mm=self.branch_band_mm)
 
 
 class InverseKPCtrl(_KPFields):
@@ -227,3 +253,42 @@ class IdentifyGloMapCtrl(_GloMapFields):
     mode = "identify"
     tracks = "temperature"
     reference_unit = "degC"
+
+
+class OracleCtrl(Section):
+    """Perfect-inverse oracle (simulation only, :mod:`smaexp.control.oracle`): the temperature
+    command is the temperature at which the simulated wire's *true* hysteresis, from its
+    present state, gives the reference; same inner temperature PID as the inverse
+    controllers. Needs ``plant: {kind: simulated_wire}``: the error budget's floor."""
+    kind: Literal["inverse_oracle"]
+    tracks: ClassVar[str] = "displacement"
+    reference_unit: ClassVar[str] = "mm"
+
+    ambient_c: Optional[float] = Field(None, description="lower clip of the command (deg C); "
+                                                         "None = the plant's ambient")
+    max_temperature_cmd_c: float = Field(100.0, description="upper clip of the command (deg C)")
+    temp_pid: TempPIDSection = Field(default_factory=TempPIDSection)
+
+    @model_validator(mode="after")
+    def _check_range(self):
+        lo = 20.0 if self.ambient_c is None else self.ambient_c
+        if not lo < self.max_temperature_cmd_c:
+            raise ValueError(f"need ambient_c < max_temperature_cmd_c, got {lo} and "
+                             f"{self.max_temperature_cmd_c}")
+        return self
+
+    def make(self):
+        raise ValueError("inverse_oracle reads the simulated wire's true state: build it "
+                         "with its plant (make_for)")
+
+    def make_for(self, *, plant, loaded, path: tuple = ("controller",)):
+        try:
+            truth = WireTruth(plant)
+        except SmaexpError as exc:
+            raise loaded.error(f"inverse_oracle is simulation only: it {exc.message}",
+                               path + ("kind",)) from None
+        ambient = self.ambient_c
+        if ambient is None:
+            ambient = float(getattr(plant, "ambient_c", 20.0))
+        return OracleInverseController(truth, temp_pid=self.temp_pid.make(), ambient_c=ambient,
+                                       max_temperature_cmd_c=self.max_temperature_cmd_c)
