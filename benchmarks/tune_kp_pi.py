@@ -17,6 +17,8 @@ Usage (from the repository root)::
     .venv/bin/python benchmarks/tune_kp_pi.py kp-pi         # KP + PI, 72 settings per reference
                                                             # and variant
     .venv/bin/python benchmarks/tune_kp_pi.py pi            # PI's 72 (tune_suite's grid), any rig
+    .venv/bin/python benchmarks/tune_kp_pi.py pi-refine     # PI's stage 2 (as KP + PI's)
+    .venv/bin/python benchmarks/tune_kp_pi.py robust        # PI vs KP + PI off their reference
     .venv/bin/python benchmarks/tune_kp_pi.py grid          # frequency x amplitude robustness
     .venv/bin/python benchmarks/tune_kp_pi.py budget        # error budgets (simulated wire)
     .venv/bin/python benchmarks/tune_kp_pi.py score         # the specs as they are
@@ -82,8 +84,7 @@ def _pi_rig(rig: str) -> list[str]:
 
 
 def model_file(rig: str) -> Path:
-    return MODELS / ("inverse_kp_forc_k19.json" if rig == "flexinol"
-                     else "inverse_kp_forc_k19_thesis_rig.json")
+    return (MODELS if rig == "flexinol" else RIG / "models") / "inverse_kp_forc_k19.json"
 
 
 # -- the FORC identification ----------------------------------------------------------------------
@@ -119,13 +120,12 @@ def _forc(slow: float) -> list[tuple[float, float]]:
     return pts
 
 
-FORC_TABLES = {"flexinol": ("ident_kp_forc.csv", 1.0, 1.0),
-               "thesis": ("ident_kp_forc_thesis_rig.csv", 0.5, 3.0)}
+FORC_TABLES = {"flexinol": (SUITE / "ident_kp_forc.csv", 1.0, 1.0),
+               "thesis": (RIG / "ident_kp_forc.csv", 0.5, 3.0)}
 
 
 def write_forc() -> None:
-    for name, scale, slow in FORC_TABLES.values():
-        path = SUITE / name
+    for path, scale, slow in FORC_TABLES.values():
         pts = forc_points(scale, slow)
         with path.open("w") as f:
             f.write("t,temperature_c\n")
@@ -176,7 +176,7 @@ def identify(rig: str) -> None:
     from smaexp.spec import load_spec
 
     name, _, slow = FORC_TABLES[rig]
-    over = rig_overrides(rig) + [f"reference.file={name}",
+    over = rig_overrides(rig) + [f"reference.file={name.resolve()}",
                                  f"duration={forc_points(1.0, slow)[-1][0]:g}"]
     cols, _ = columns(load_spec(SUITE / "ident_kp_forc.yaml", over),
                       ("displacement", "temperature"))
@@ -253,28 +253,37 @@ def run_jobs(jobs, workers: int, top: int = 8, label: str = ""):
     return run_grid(jobs, workers, 10.0, top=top)
 
 
-#: KP + PI's 72 settings per reference and variant (the PI got kp x ki x kd = 6 x 6 x 2):
-#: direct: kp (V/mm) x ki x kd x the gap supervisor (sine: anticipation off / scale 1 / 2;
-#: step: integral dead band and rest off / dead band 0.2 mm / dead band and rest 0.2 mm)
-KP_PI_DIRECT = {"controller.position_pid.kp": [2.0, 4.0, 8.0, 16.0],
-                "controller.position_pid.ki": [5.0, 10.0, 20.0],
-                "controller.position_pid.kd": [0.0, 0.2]}
-SUPERVISOR = {
-    "sine": [["controller.anticipate=false"],
-             ["controller.anticipate=true", "controller.anticipation_scale=1.0"],
-             ["controller.anticipate=true", "controller.anticipation_scale=2.0"]],
-    "step": [["controller.integral_deadband_mm=0.0"],
-             ["controller.integral_deadband_mm=0.2"],
-             ["controller.integral_deadband_mm=0.2", "controller.rest_band_mm=0.2"]],
-}
-#: cascade: kp (C/mm) x ki x kd x heat-balance drive in the inner loop x integral dead band
+#: KP + PI, direct variant, stage 1: the position PID at the rig's tuned PI gains (its
+#: {sine,step}_pi.yaml) and the feed-forward's bounds: its scale x its fade with |r - d| x the
+#: gap supervisor (sine: anticipation; step: rest on the cooling side), 18 per reference
+FF_AXES = {"controller.ff_gain": [0.25, 0.5, 1.0], "controller.ff_fade_mm": [0.0, 0.5, 2.0]}
+SUPERVISOR = {"sine": {"controller.anticipate": [False, True]},
+              "step": {"controller.rest_band_mm": [0.0, 0.3]}}
+#: stage 2 (KP + PI and PI alike): the gains around stage 1's best, kp and ki times these
+#: factors, kd in {0, 0.2} (20 ms filter): 50 per reference
+REFINE = [0.5, 0.71, 1.0, 1.41, 2.0]
+#: cascade (measured for the comparison, issue 9.4): the position PID in C/mm on the inner
+#: temperature loop's command, the heat balance's drive in the inner loop, 9 per reference
 KP_PI_CASCADE = {"controller.position_pid.kp": [1.0, 3.0, 10.0],
-                 "controller.position_pid.ki": [0.3, 1.0, 3.0],
-                 "controller.position_pid.kd": [0.0, 0.1]}
-CASCADE_EXTRA = [["controller.integral_deadband_mm=0.0"],
-                 ["controller.integral_deadband_mm=0.2"],
-                 ["controller.heat_balance=null", "controller.integral_deadband_mm=0.0"],
-                 ["controller.heat_balance=null", "controller.integral_deadband_mm=0.2"]]
+                 "controller.position_pid.ki": [0.3, 1.0, 3.0]}
+
+
+def pi_gains(rig: str, ref: str) -> dict[str, float]:
+    """The PI spec's gains on this rig (kp, ki, kd, derivative_tau)."""
+    from smaexp.spec import load_spec
+
+    c = load_spec(spec_path(rig, f"{ref}_pi.yaml")).spec.controller
+    return {"kp": c.kp, "ki": c.ki, "kd": c.kd, "derivative_tau": c.derivative_tau}
+
+
+def refine_axes(prefix: str, g: dict[str, float]) -> dict[str, list]:
+    return {f"{prefix}kp": [round(g["kp"] * f, 4) for f in REFINE],
+            f"{prefix}ki": [round(g["ki"] * f, 4) for f in REFINE],
+            f"{prefix}kd": [0.0, 0.2]}
+
+
+def _best(by_spec) -> list[str]:
+    return next(iter(by_spec.values()))[0]["set"]
 
 
 #: the heat balance a lab measures with its own thermocouple (``cooling``): the thesis rig's
@@ -292,29 +301,56 @@ def _model_overrides(rig: str) -> list[str]:
             f"controller.heat_balance.heat_capacity_j_k={hb['heat_capacity_j_k']}"]
 
 
-def search_kp_pi(rig: str, workers: int, variants=("direct", "cascade")) -> None:
-    jobs = []
-    base = rig_overrides(rig) + _model_overrides(rig)
-    for ref, spec in (("sine", "sine_kp_pi.yaml"), ("step", "step_kp_pi.yaml")):
+def search_kp_pi(rig: str, workers: int, refs=("sine", "step"), variants=("direct", "cascade"),
+                 stage2: bool = True) -> None:
+    """KP + PI on the rig's own {sine,step}_kp_pi.yaml: direct stage 1 (FF_AXES x SUPERVISOR at
+    the PI's gains), stage 2 (REFINE around stage 1's best); cascade KP_PI_CASCADE."""
+    for ref in refs:
+        spec = spec_path(rig, f"{ref}_kp_pi.yaml")
+        g = pi_gains(rig, ref)
         if "direct" in variants:
-            for sup in SUPERVISOR[ref]:
-                for o in grid(spec, KP_PI_DIRECT):
-                    jobs.append((spec, base + ["controller.variant=direct"] + sup + o))
+            pid = [f"controller.position_pid.{k}={v}" for k, v in g.items()]
+            fixed = ["controller.variant=direct", "controller.anticipate=false",
+                     "controller.rest_band_mm=0.0"] + pid
+            axes = {**FF_AXES, **SUPERVISOR[ref]}
+            best = _best(run_jobs([(spec, o) for o in grid(spec, axes, fixed)], workers,
+                                  label=f"[{rig}] {ref} KP + PI direct, stage 1: PI gains x "
+                                        f"feed-forward bounds"))
+            if stage2:
+                kept = [o for o in best if not o.startswith(("controller.position_pid.kp=",
+                        "controller.position_pid.ki=", "controller.position_pid.kd="))]
+                run_jobs([(spec, o) for o in grid(spec, refine_axes("controller.position_pid.", g),
+                                                  kept)],
+                         workers, label=f"[{rig}] {ref} KP + PI direct, stage 2: gains refined")
         if "cascade" in variants:
-            for extra in CASCADE_EXTRA:
-                for o in grid(spec, KP_PI_CASCADE):
-                    jobs.append((spec, base + ["controller.variant=cascade",
-                                               "controller.anticipate=false",
-                                               "controller.rest_band_mm=0.0"] + extra + o))
-    run_jobs(jobs, workers, top=10, label=f"[{rig}] ")
+            fixed = ["controller.variant=cascade", "controller.anticipate=false",
+                     "controller.rest_band_mm=0.0", "controller.ff_gain=1.0",
+                     "controller.ff_fade_mm=0.0", "controller.position_pid.kd=0.0"]
+            run_jobs([(spec, o) for o in grid(spec, KP_PI_CASCADE, fixed)], workers,
+                     label=f"[{rig}] {ref} KP + PI cascade")
+
+
+def spec_path(rig: str, name: str) -> str:
+    """A spec of the named rig: experiments/thesis/NAME or experiments/thesis-rig/NAME."""
+    return str((SUITE if rig == "flexinol" else RIG) / name)
 
 
 def search_pi(rig: str, workers: int) -> None:
     from tune_suite import PI_AXES
 
-    jobs = [(s, _pi_rig(rig) + o) for s in ("step_pi.yaml", "sine_pi.yaml")
+    jobs = [(spec_path(rig, s), list(o)) for s in ("step_pi.yaml", "sine_pi.yaml")
             for o in grid(s, PI_AXES)]
-    run_jobs(jobs, workers, label=f"[{rig}] ")
+    run_jobs(jobs, workers, label=f"[{rig}] PI, stage 1: tune_suite's PI_AXES")
+
+
+def refine_pi(rig: str, workers: int, refs=("sine", "step")) -> None:
+    """PI stage 2 (as KP + PI's): kp, ki times REFINE around the spec's gains, kd {0, 0.2}."""
+    for ref in refs:
+        spec = spec_path(rig, f"{ref}_pi.yaml")
+        g = pi_gains(rig, ref)
+        run_jobs([(spec, o) for o in grid(spec, refine_axes("controller.", g),
+                                          ["controller.derivative_tau=0.02"])],
+                 workers, label=f"[{rig}] {ref} PI, stage 2: gains refined")
 
 
 #: the inverse KP re-tune: tune_suite's kp grid (identification variants x online settings)
@@ -373,6 +409,40 @@ def robustness(workers: int, specs=GRID_SPECS, extra: list[str] | None = None) -
                       for s in specs}))
 
 
+ROBUST_FREQS = (0.025, 0.05, 0.1)
+ROBUST_AMPS = (2.0, 4.0, 6.0)
+STEP_SHIFTS = (0.0, 0.5, 1.0, 1.5, 2.0, 3.0)
+
+
+def robust(rig: str, workers: int) -> None:
+    """PI against KP + PI on the rig, gains fixed as in their specs: sinusoids of 0.025-0.1 Hz
+    x 2-6 mm (offset 8 mm, from the trough, 10 s + two periods, at least 60 s), and the
+    staircase with its step times shifted by 0-3 s (the step score depends on where a limit
+    cycle is when a step comes)."""
+    specs = ("pi", "kp_pi")
+    jobs = []
+    for name in specs:
+        for f in ROBUST_FREQS:
+            for a in ROBUST_AMPS:
+                dur = max(60.0, 10.0 + 2.0 / f)
+                jobs.append((spec_path(rig, f"sine_{name}.yaml"),
+                             [f"reference.frequency_hz={f}", f"reference.amplitude={a}",
+                              f"duration={dur:g}"]))
+        for sh in STEP_SHIFTS:
+            times = [round(x + sh, 3) for x in (5.0, 20.0, 35.0, 50.0, 65.0)]
+            jobs.append((spec_path(rig, f"step_{name}.yaml"), [f"reference.times={times}"]))
+    with ProcessPoolExecutor(max_workers=workers) as ex:
+        res = list(ex.map(_grid_cell, jobs))
+    n = len(jobs) // 2
+    print(f"[{rig}] RMS / max after 10 s (mm); span = the wire's range / the reference's")
+    print(f"{'reference':28s} {'PI':>22s} {'KP + PI':>22s}")
+    for (spec, over), p, k in zip(jobs[:n], res[:n], res[n:]):
+        what = " ".join(o.split(".")[-1] for o in over)
+        cell = [f"{r['rms']:.3f} / {r['max']:.2f} [{r['span']:.2f}]" for r in (p, k)]
+        print(f"{what:28s} {cell[0]:>22s} {cell[1]:>22s}"
+              + ("" if p["status"] == k["status"] == "completed" else f"  {p['status']} {k['status']}"))
+
+
 def _grid_cell(job):
     spec, over = job
     d = simulate(spec, over)
@@ -416,11 +486,15 @@ def score_specs(rig: str) -> None:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("what", choices=["forc", "identify", "identify-glomap", "cooling", "kp", "kp-pi", "pi", "grid",
+    ap.add_argument("what", choices=["forc", "identify", "identify-glomap", "cooling", "kp", "kp-pi", "pi", "pi-refine",
+                                     "robust", "grid",
                                      "budget", "score"])
     ap.add_argument("--rig", choices=["flexinol", "thesis"], default="flexinol")
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--variant", choices=["direct", "cascade", "both"], default="both")
+    ap.add_argument("--ref", choices=["sine", "step", "both"], default="both",
+                    help="kp-pi, pi-refine: which reference")
+    ap.add_argument("--no-stage2", action="store_true", help="kp-pi: stage 1 only")
     ap.add_argument("specs", nargs="*", help="budget: the specs (default sine_kp, step_kp, ...)")
     a = ap.parse_args()
     if a.what == "forc":
@@ -434,9 +508,16 @@ def main() -> None:
     elif a.what == "kp":
         search_kp(a.jobs)
     elif a.what == "kp-pi":
-        search_kp_pi(a.rig, a.jobs, ("direct", "cascade") if a.variant == "both" else (a.variant,))
+        refs = ("sine", "step") if a.ref == "both" else (a.ref,)
+        search_kp_pi(a.rig, a.jobs, refs,
+                     ("direct", "cascade") if a.variant == "both" else (a.variant,),
+                     stage2=not a.no_stage2)
     elif a.what == "pi":
         search_pi(a.rig, a.jobs)
+    elif a.what == "pi-refine":
+        refine_pi(a.rig, a.jobs, ("sine", "step") if a.ref == "both" else (a.ref,))
+    elif a.what == "robust":
+        robust(a.rig, a.jobs)
     elif a.what == "grid":
         robustness(a.jobs, extra=rig_overrides(a.rig) if a.rig != "flexinol" else None)
     elif a.what == "budget":

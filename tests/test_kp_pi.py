@@ -59,6 +59,61 @@ def test_heat_balance_drive_holds_the_wire_where_it_aims():
     assert rows[-1, 2] == pytest.approx(40.0, abs=0.15)  # tau 5.46 vs the wire's 5.50 s
 
 
+def test_without_feed_forward_the_command_is_the_pi_controllers():
+    """ff_gain 0: the direct variant's drive is the PI position controller's (same gains,
+    same limits), sample for sample, in closed loop on the simulated wire."""
+    from smaexp.control.pid import DisplacementPID
+
+    dt = 0.005
+    t = np.arange(int(20 / dt)) * dt
+    r = 8.0 - 4.0 * np.cos(2 * np.pi * 0.05 * t)
+    gains = dict(kp=4.0, ki=5.0, kd=0.2, derivative_tau=0.02)
+    a = closed_loop(ctrl(position_pid=PID(**gains), ff_gain=0.0), r, dt)
+    pi = DisplacementPID(**gains)
+    plant = SimulatedWire(seed=1)
+    meas = plant.reset()
+    pi.reset()
+    v = []
+    for k, rk in enumerate(r):
+        v.append(pi.step(k * dt, float(rk), meas, dt)["voltage"])
+        meas = plant.step(v[-1], dt)
+    np.testing.assert_array_equal(a[:, 3], np.array(v))
+
+
+def test_feed_forward_fades_linearly_with_the_error():
+    """ff_fade_mm f: the heat-balance drive is weighted by 1 - |e| / f (0 beyond f). A model
+    that asks for 40 C everywhere and a position PID with no gains: the drive is the weighted
+    feed-forward alone, sqrt(m c R 20 / tau) (1 - |e| / f)."""
+    th = np.zeros((4, 4))
+    th[0, 0] = 40.0
+    model = KPModel(K=4, input_range=(-10.0, 18.0), a=1.0, theta_init=th)
+    v_hb = math.sqrt(0.1203 * 3.96 * 20.0 / 5.46)
+    for e, w in ((0.0, 1.0), (0.5, 0.75), (-1.0, 0.5), (2.0, 0.0), (-3.0, 0.0)):
+        c = ctrl(model, position_pid=PID(kp=0.0), ff_fade_mm=2.0, ff_gain=0.5)
+        c.reset()
+        out = c.step(0.0, 1.0 + e, {"displacement": 1.0, "temperature": 20.0}, 0.01)
+        assert out["voltage"] == pytest.approx(0.5 * w * v_hb, rel=1e-12, abs=1e-15)
+
+
+def test_anti_windup_holds_the_integral_at_saturation():
+    """A reference beyond the stroke: the drive saturates at v_max and the position PID's
+    integral stops where its output reaches the headroom the feed-forward leaves
+    (v_max - V_ff), instead of growing with the error (ki e t would be 5 x 10 x 10 = 500 V)."""
+    dt = 0.01
+    c = ctrl(position_pid=PID(kp=0.1, ki=5.0))
+    plant = SimulatedWire(seed=1)
+    meas = plant.reset()
+    c.reset()
+    for k in range(int(10 / dt)):
+        out = c.step(k * dt, 30.0, meas, dt)
+        meas = plant.step(out["voltage"], dt)
+    assert out["voltage"] == 7.0
+    head = 7.0 - out["voltage_ff"]
+    assert out["pos_pid_i"] <= head + 1e-12  # never beyond the limit itself
+    # held where p + i reached the headroom (p moves with the LVDT noise: 0.1 V/mm)
+    assert out["pos_pid_i"] == pytest.approx(head - out["pos_pid_p"], abs=0.01)
+
+
 @pytest.mark.parametrize("variant", ["direct", "cascade"])
 def test_drive_is_finite_and_in_range_and_tracks(variant):
     dt = 0.002

@@ -34,6 +34,12 @@ the way a lab would); never the simulated plant's internals. The model ignores l
 and the phase dependence of R and h (Ch. V-B): the PID takes the rest. ``dT/dt`` is a
 first-order filtered difference of the feed-forward temperature (``rate_tau_s``).
 
+Bounded feed-forward (direct variant): ``V = clip(w V_hb(T_ff) + PID_d(e))`` with ``w =
+ff_gain max(0, 1 - |e| / ff_fade_mm)`` (no fade when ``ff_fade_mm`` is 0): the heat balance
+helps where the wire is near the reference and the model's temperature is worth something,
+and the position PID alone acts on a large error (a step, a wire stalled in the gap). With
+``ff_gain`` 0 the drive is the PI position controller's, sample for sample.
+
 Anti-windup: the position PID's output limits are moved every step to the headroom the
 feed-forward leaves (``direct``: ``[v_min - V_hb, v_max - V_hb]``; ``cascade``:
 ``[T_lo - T_ff, T_hi - T_ff]``), so its integral stops where the drive or the command
@@ -110,6 +116,9 @@ class InverseKPPIController(InverseKPController):
         Drive range (V) of the direct variant (the cascade's is its temperature PID's).
     rate_tau_s : float
         Filter time constant (s, > 0) of dT_ff/dt for the heat balance's lead.
+    ff_gain, ff_fade_mm : float
+        Scale of the direct variant's feed-forward drive and the error (mm) over which it
+        fades out linearly (0: no fade); module docstring.
     """
 
     _extra_channels = (
@@ -123,7 +132,8 @@ class InverseKPPIController(InverseKPController):
                  v_max: float = 7.0, rate_tau_s: float = 0.2,
                  integral_deadband_mm: float = 0.0, anticipate: bool = False,
                  anticipation_scale: float = 1.0, rest_band_mm: float = 0.0,
-                 rest_margin_c: float = 2.0, **kw):
+                 rest_margin_c: float = 2.0, ff_gain: float = 1.0, ff_fade_mm: float = 0.0,
+                 **kw):
         if variant not in VARIANTS:
             raise SpecError(f"variant must be one of {', '.join(VARIANTS)}, got {variant!r}",
                             key="variant")
@@ -141,6 +151,7 @@ class InverseKPPIController(InverseKPController):
             raise SpecError("the cascade's inner loop adds the heat-balance drive in volts: "
                             "temp_pid.actuation must be 'voltage'", key="temp_pid.actuation")
         for name, v in (("integral_deadband_mm", integral_deadband_mm),
+                        ("ff_gain", ff_gain), ("ff_fade_mm", ff_fade_mm),
                         ("anticipation_scale", anticipation_scale),
                         ("rest_band_mm", rest_band_mm), ("rest_margin_c", rest_margin_c)):
             if not (math.isfinite(v) and v >= 0):
@@ -149,6 +160,8 @@ class InverseKPPIController(InverseKPController):
             raise SpecError("anticipate and rest_band_mm need the direct variant and its heat "
                             "balance", key="anticipate" if anticipate else "rest_band_mm")
         self.integral_deadband_mm = float(integral_deadband_mm)
+        self.ff_gain = float(ff_gain)
+        self.ff_fade_mm = float(ff_fade_mm)
         self.anticipate = bool(anticipate)
         self.anticipation_scale = float(anticipation_scale)
         self.rest_band_mm = float(rest_band_mm)
@@ -220,7 +233,11 @@ class InverseKPPIController(InverseKPController):
             v = vff + tp.voltage(tc, T, dt)
         else:
             tc = tff
-            vff = self._drive_ff(tff, dt)
+            vff = self.ff_gain * self._drive_ff(tff, dt)
+            fade = self.ff_fade_mm
+            if fade > 0.0:
+                w = 1.0 - abs(reference - d) / fade
+                vff = vff * w if w > 0.0 else 0.0
             pos.set_limits(self.v_min - vff, self.v_max - vff)
             v = self._gap.step(t, reference, d, T, dt) if self._supervised else math.nan
             if self._gap.released:

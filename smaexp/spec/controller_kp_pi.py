@@ -65,6 +65,11 @@ class InverseKPPICtrl(_KPFields):
     rest_margin_c: float = Field(2.0, ge=0, description="rest this far above the cooling "
                                  "branch (deg C)")
 
+    ff_gain: float = Field(1.0, ge=0, description="scale of the heat-balance drive (direct "
+                           "variant); 0 = the position PID alone")
+    ff_fade_mm: float = Field(0.0, ge=0, description="the feed-forward drive fades out "
+                              "linearly as |r - d| grows to this (mm, direct); 0 = no fade")
+
     def _controller(self, model, *, ambient_c, weights_every_s, source):
         hb = None
         if self.heat_balance is not None:
@@ -77,7 +82,7 @@ class InverseKPPICtrl(_KPFields):
             heat_balance=hb, v_min=self.v_min, v_max=self.v_max, rate_tau_s=self.rate_tau_s,
             integral_deadband_mm=self.integral_deadband_mm, anticipate=self.anticipate,
             anticipation_scale=self.anticipation_scale, rest_band_mm=self.rest_band_mm,
-            rest_margin_c=self.rest_margin_c,
+            rest_margin_c=self.rest_margin_c, ff_gain=self.ff_gain, ff_fade_mm=self.ff_fade_mm,
             gamma=self.gamma, bounds=self.bounds, adapt=self.adapt,
             temp_pid=self.temp_pid.make(), mode="track", ambient_c=ambient_c,
             max_temperature_cmd_c=self.max_temperature_cmd_c, weights_every_s=weights_every_s,
