@@ -14,17 +14,20 @@ Usage (from the repository root)::
     .venv/bin/python benchmarks/tune_kp_pi.py cooling       # step test: tau and steady gain
     .venv/bin/python benchmarks/tune_kp_pi.py kp            # inverse KP re-tune (tune_suite's grid
                                                             # + least-squares/FORC starts)
-    .venv/bin/python benchmarks/tune_kp_pi.py kp-pi         # KP + PI, 72 settings per reference
-                                                            # and variant
-    .venv/bin/python benchmarks/tune_kp_pi.py pi            # PI's 72 (tune_suite's grid), any rig
+    .venv/bin/python benchmarks/tune_kp_pi.py kp-pi         # KP + PI: direct, two stages (PI's
+                                                            # gains x feed-forward bounds, then
+                                                            # the gains refined), and cascade
+    .venv/bin/python benchmarks/tune_kp_pi.py pi            # PI's 72 (tune_suite's grid)
     .venv/bin/python benchmarks/tune_kp_pi.py pi-refine     # PI's stage 2 (as KP + PI's)
     .venv/bin/python benchmarks/tune_kp_pi.py robust        # PI vs KP + PI off their reference
     .venv/bin/python benchmarks/tune_kp_pi.py grid          # frequency x amplitude robustness
     .venv/bin/python benchmarks/tune_kp_pi.py budget        # error budgets (simulated wire)
     .venv/bin/python benchmarks/tune_kp_pi.py score         # the specs as they are
 
-``--rig thesis`` runs on the thesis rig (its plant and inner temperature PI, see
-experiments/thesis-rig/README.md) instead of the simulated Flexinol wire.
+``--rig thesis`` runs on the thesis rig instead of the simulated Flexinol wire: the PI and
+KP + PI searches on experiments/thesis-rig/'s own specs (its plant and inner temperature PI);
+``identify``, ``cooling`` and ``grid`` put experiments/thesis/'s specs on the rig by overrides.
+The KP + PI heat balance's tau and m c in the specs are what ``cooling`` prints for the rig.
 """
 
 from __future__ import annotations
@@ -254,11 +257,11 @@ def run_jobs(jobs, workers: int, top: int = 8, label: str = ""):
 
 
 #: KP + PI, direct variant, stage 1: the position PID at the rig's tuned PI gains (its
-#: {sine,step}_pi.yaml) and the feed-forward's bounds: its scale x its fade with |r - d| x the
-#: gap supervisor (sine: anticipation; step: rest on the cooling side), 18 per reference
+#: {sine,step}_pi.yaml) and the feed-forward's bounds: its scale x its fade with |r - d|, and
+#: on the sinusoid the gap supervisor's anticipation (18 on the sinusoid, 9 on the step; the
+#: step's search also had a rest-on-the-cooling-side mode, 18 runs: it never won and was removed)
 FF_AXES = {"controller.ff_gain": [0.25, 0.5, 1.0], "controller.ff_fade_mm": [0.0, 0.5, 2.0]}
-SUPERVISOR = {"sine": {"controller.anticipate": [False, True]},
-              "step": {"controller.rest_band_mm": [0.0, 0.3]}}
+SUPERVISOR = {"sine": {"controller.anticipate": [False, True]}, "step": {}}
 #: stage 2 (KP + PI and PI alike): the gains around stage 1's best, kp and ki times these
 #: factors, kd in {0, 0.2} (20 ms filter): 50 per reference
 REFINE = [0.5, 0.71, 1.0, 1.41, 2.0]
@@ -286,21 +289,6 @@ def _best(by_spec) -> list[str]:
     return next(iter(by_spec.values()))[0]["set"]
 
 
-#: the heat balance a lab measures with its own thermocouple (``cooling``): the thesis rig's
-#: junction reads half the excess, late, so its step test gives a longer tau and a larger
-#: effective heat capacity
-HEAT_BALANCE = {"flexinol": {"tau_s": 5.46, "heat_capacity_j_k": 0.1203},
-                "thesis": {"tau_s": 9.28, "heat_capacity_j_k": 0.4203}}
-
-
-def _model_overrides(rig: str) -> list[str]:
-    hb = HEAT_BALANCE[rig]
-    return [f"controller.model_file={model_file(rig)}", "controller.K=19",
-            "controller.gamma=0.0", "controller.bounds=none",
-            f"controller.heat_balance.tau_s={hb['tau_s']}",
-            f"controller.heat_balance.heat_capacity_j_k={hb['heat_capacity_j_k']}"]
-
-
 def search_kp_pi(rig: str, workers: int, refs=("sine", "step"), variants=("direct", "cascade"),
                  stage2: bool = True) -> None:
     """KP + PI on the rig's own {sine,step}_kp_pi.yaml: direct stage 1 (FF_AXES x SUPERVISOR at
@@ -310,8 +298,7 @@ def search_kp_pi(rig: str, workers: int, refs=("sine", "step"), variants=("direc
         g = pi_gains(rig, ref)
         if "direct" in variants:
             pid = [f"controller.position_pid.{k}={v}" for k, v in g.items()]
-            fixed = ["controller.variant=direct", "controller.anticipate=false",
-                     "controller.rest_band_mm=0.0"] + pid
+            fixed = ["controller.variant=direct", "controller.anticipate=false"] + pid
             axes = {**FF_AXES, **SUPERVISOR[ref]}
             best = _best(run_jobs([(spec, o) for o in grid(spec, axes, fixed)], workers,
                                   label=f"[{rig}] {ref} KP + PI direct, stage 1: PI gains x "
@@ -324,7 +311,7 @@ def search_kp_pi(rig: str, workers: int, refs=("sine", "step"), variants=("direc
                          workers, label=f"[{rig}] {ref} KP + PI direct, stage 2: gains refined")
         if "cascade" in variants:
             fixed = ["controller.variant=cascade", "controller.anticipate=false",
-                     "controller.rest_band_mm=0.0", "controller.ff_gain=1.0",
+                     "controller.ff_gain=1.0",
                      "controller.ff_fade_mm=0.0", "controller.position_pid.kd=0.0"]
             run_jobs([(spec, o) for o in grid(spec, KP_PI_CASCADE, fixed)], workers,
                      label=f"[{rig}] {ref} KP + PI cascade")
@@ -349,7 +336,7 @@ def refine_pi(rig: str, workers: int, refs=("sine", "step")) -> None:
         spec = spec_path(rig, f"{ref}_pi.yaml")
         g = pi_gains(rig, ref)
         run_jobs([(spec, o) for o in grid(spec, refine_axes("controller.", g),
-                                          ["controller.derivative_tau=0.02"])],
+                                          [f"controller.derivative_tau={g['derivative_tau']}"])],
                  workers, label=f"[{rig}] {ref} PI, stage 2: gains refined")
 
 
@@ -414,7 +401,7 @@ ROBUST_AMPS = (2.0, 4.0, 6.0)
 STEP_SHIFTS = (0.0, 0.5, 1.0, 1.5, 2.0, 3.0)
 
 
-def robust(rig: str, workers: int) -> None:
+def robust(rig: str, workers: int, refs=("sine", "step")) -> None:
     """PI against KP + PI on the rig, gains fixed as in their specs: sinusoids of 0.025-0.1 Hz
     x 2-6 mm (offset 8 mm, from the trough, 10 s + two periods, at least 60 s), and the
     staircase with its step times shifted by 0-3 s (the step score depends on where a limit
@@ -422,13 +409,13 @@ def robust(rig: str, workers: int) -> None:
     specs = ("pi", "kp_pi")
     jobs = []
     for name in specs:
-        for f in ROBUST_FREQS:
+        for f in ROBUST_FREQS if "sine" in refs else ():
             for a in ROBUST_AMPS:
                 dur = max(60.0, 10.0 + 2.0 / f)
                 jobs.append((spec_path(rig, f"sine_{name}.yaml"),
                              [f"reference.frequency_hz={f}", f"reference.amplitude={a}",
                               f"duration={dur:g}"]))
-        for sh in STEP_SHIFTS:
+        for sh in STEP_SHIFTS if "step" in refs else ():
             times = [round(x + sh, 3) for x in (5.0, 20.0, 35.0, 50.0, 65.0)]
             jobs.append((spec_path(rig, f"step_{name}.yaml"), [f"reference.times={times}"]))
     with ProcessPoolExecutor(max_workers=workers) as ex:
@@ -437,7 +424,7 @@ def robust(rig: str, workers: int) -> None:
     print(f"[{rig}] RMS / max after 10 s (mm); span = the wire's range / the reference's")
     print(f"{'reference':28s} {'PI':>22s} {'KP + PI':>22s}")
     for (spec, over), p, k in zip(jobs[:n], res[:n], res[n:]):
-        what = " ".join(o.split(".")[-1] for o in over)
+        what = " ".join(o.split(".", 1)[-1] for o in over if not o.startswith("duration"))
         cell = [f"{r['rms']:.3f} / {r['max']:.2f} [{r['span']:.2f}]" for r in (p, k)]
         print(f"{what:28s} {cell[0]:>22s} {cell[1]:>22s}"
               + ("" if p["status"] == k["status"] == "completed" else f"  {p['status']} {k['status']}"))
@@ -474,14 +461,15 @@ def budgets(specs: list[str]) -> None:
 
 
 def score_specs(rig: str) -> None:
-    for spec in ("sine_pi.yaml", "sine_kp.yaml", "sine_glomap.yaml", "sine_kp_pi.yaml",
-                 "sine_oracle.yaml", "step_pi.yaml", "step_kp.yaml", "step_glomap.yaml",
-                 "step_kp_pi.yaml", "step_oracle.yaml"):
-        over = _pi_rig(rig) if spec.endswith("_pi.yaml") and "kp" not in spec else rig_overrides(rig)
-        if rig != "flexinol" and "kp_pi" in spec:
-            over = over + _model_overrides(rig)
-        r = score(spec, over)
-        print(f"{spec:20s} rms {r['rms']:.4f} mm  max {r['max']:.3f} mm  ({r['status']})")
+    """The rig's specs as they are (the thesis rig: its PI and KP + PI specs)."""
+    names = ("sine_pi", "sine_kp", "sine_glomap", "sine_kp_pi", "sine_oracle", "step_pi",
+             "step_kp", "step_glomap", "step_kp_pi", "step_oracle")
+    for name in names:
+        path = Path(spec_path(rig, f"{name}.yaml"))
+        if path.exists():
+            r = score(str(path), [])
+            print(f"{path.relative_to(ROOT)!s:40s} rms {r['rms']:.4f} mm  max {r['max']:.3f} mm  "
+                  f"({r['status']})")
 
 
 def main() -> None:
@@ -493,7 +481,7 @@ def main() -> None:
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--variant", choices=["direct", "cascade", "both"], default="both")
     ap.add_argument("--ref", choices=["sine", "step", "both"], default="both",
-                    help="kp-pi, pi-refine: which reference")
+                    help="kp-pi, pi-refine, robust: which reference")
     ap.add_argument("--no-stage2", action="store_true", help="kp-pi: stage 1 only")
     ap.add_argument("specs", nargs="*", help="budget: the specs (default sine_kp, step_kp, ...)")
     a = ap.parse_args()
@@ -517,7 +505,7 @@ def main() -> None:
     elif a.what == "pi-refine":
         refine_pi(a.rig, a.jobs, ("sine", "step") if a.ref == "both" else (a.ref,))
     elif a.what == "robust":
-        robust(a.rig, a.jobs)
+        robust(a.rig, a.jobs, ("sine", "step") if a.ref == "both" else (a.ref,))
     elif a.what == "grid":
         robustness(a.jobs, extra=rig_overrides(a.rig) if a.rig != "flexinol" else None)
     elif a.what == "budget":

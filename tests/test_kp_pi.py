@@ -152,16 +152,6 @@ def test_anticipation_shortens_the_stall_at_the_crest():
     assert err[True] < 0.6 * err[False]
 
 
-def test_rest_lowers_the_holding_temperature_without_moving_the_wire():
-    dt = 0.002
-    r = np.where(np.arange(int(30 / dt)) * dt < 1.0, 2.0, 10.0)
-    rows = {on: closed_loop(ctrl(integral_deadband_mm=0.2, rest_band_mm=0.3 if on else 0.0),
-                            r, dt) for on in (False, True)}
-    late = slice(int(25 / dt), None)
-    assert rows[True][late, 2].mean() < rows[False][late, 2].mean() - 5.0
-    assert np.max(np.abs(rows[True][late, 0] - rows[True][late, 1])) < 0.3
-
-
 BASE = """\
 name: s
 duration: 1.0
@@ -179,6 +169,7 @@ def test_spec_section():
     loads_spec(BASE + "  variant: cascade\n  heat_balance: null\n")
     for bad, key in (("  heat_balance: null\n", "heat_balance"),
                      ("  variant: cascade\n  anticipate: true\n", "anticipate"),
+                     ("  ff_fade_mm: -1\n", "ff_fade_mm"),
                      ("  variant: cascade\n  temp_pid: {actuation: power}\n", "actuation"),
                      ("  position_pid: {kp: 1, kj: 2}\n", "kj")):
         with pytest.raises(SpecError) as ei:

@@ -10,6 +10,8 @@
 # Retuned with the suite's search (benchmarks/tune_suite.py pi: kp {0.5..16} x ki {1..40} x
 # kd {0, 0.2}, the same scoring as the adaptive controllers): kp 16, ki 40, kd 0.2 gives
 # RMS 0.390 mm after 10 s (was 0.440 mm with kp 8, ki 20, kd 0.2).
+# Refined as KP + PI was (benchmarks/tune_kp_pi.py pi-refine: kp, ki x {0.5, 0.71, 1, 1.41, 2}
+# x kd {0, 0.2}, 50 runs): kp 32, ki 80, kd 0.2 gives 0.350 mm.
 name: sine_pi
 description: PI position control, sinusoidal reference (thesis Fig. 33a, Table 4)
 seed: 1
@@ -25,7 +27,7 @@ plant:
   kind: simulated_wire
 controller:
   kind: pid_displacement
-  kp: 16.0
-  ki: 40.0
+  kp: 32.0
+  ki: 80.0
   kd: 0.2
   derivative_tau: 0.02

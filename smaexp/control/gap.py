@@ -1,32 +1,28 @@
-"""The hysteresis gap, anticipated: the supervisor of KP + PI's direct variant.
+"""The hysteresis gap, anticipated: the supervisor of KP + PI's direct variant (``anticipate``).
 
 Physics (thesis Ch. II-D, V-B and the simulated Flexinol wire): the wire's temperature ->
 displacement loop is ~23 C wide. After the wire has risen on the heating branch it must cool
 through the whole gap before it moves down, and cooling is passive (eq. (33) at 0 V, time
 constant tau ~5.5 s: ~2.5 s for the gap); heating is fast (~100 C/s at full drive). An inverse
-hysteresis model fed the wire's history knows where the far side of the gap is. Two uses:
+hysteresis model fed the wire's history knows where the far side of the gap is.
 
-- **Anticipation** (``anticipate``, for smooth references): the reference's first and second
-  derivatives (first-order filtered differences) predict its next turn, ``t_turn =
-  -r'/r''``. The time the wire needs to get across the gap is
-  ``L = tau ln((T - T_amb) / (T_far - T_amb))`` for cooling at 0 V (no latent heat acts inside
-  the gap: nothing transforms there) or ``m c (T_far - T) / (P_max - loss)`` for heating at full
-  drive, with ``T_far = H^-1(d -/+ one grid step | the wire's history)`` from the inverse KP
-  model. When ``t_turn <= scale L / 2`` the supervisor starts the crossing (drive at its
-  limit), so that the wire stalls around the reference's extremum instead of after it; once
-  the wire has moved 0.05 mm the new way it holds it (the heat balance's drive for the present
-  temperature) until the reference comes to it, then hands back to the position loop (its
-  PID restarted: the feed-forward carries the new branch's drive). A turn that no longer
-  comes (the reference runs away without decelerating) or 10 s end a crossing.
-- **Rest on the cooling side** (``rest_band_mm > 0``, for references that stand still): when
-  the reference has stood still for 0.5 s and the wire is within the band, the supervisor
-  lowers the temperature set-point (5 C/s, through the inner temperature PID and the heat
-  balance's drive) until either the wire starts to move down (0.03 mm: the cooling branch is
-  reached) or the model's far side of the gap is reached, and holds it ``rest_margin_c`` above
-  that point. Any temperature inside the gap holds the wire still; the lowest one costs
-  nothing on a later up-step (heating crosses the gap in a fraction of a second) and saves the
-  whole passive crossing on a later down-step. A moving reference, a jump or an error beyond
-  twice the band ends the rest.
+**Anticipation** (for smooth references): the reference's first and second derivatives
+(first-order filtered differences of its past values: no preview) predict its next turn,
+``t_turn = -r'/r''``. The time the wire needs to get across the gap is
+``L = tau ln((T - T_amb) / (T_far - T_amb))`` for cooling at 0 V (no latent heat acts inside
+the gap: nothing transforms there) or ``m c (T_far - T) / (P_max - loss)`` for heating at full
+drive, with ``T_far = H^-1(d -/+ one grid step | the wire's history)`` from the inverse KP
+model. When ``t_turn <= scale L / 2`` the supervisor starts the crossing (drive at its limit),
+so that the wire stalls around the reference's extremum instead of after it; once the wire
+has moved 0.05 mm the new way it holds it (the heat balance's drive for the present
+temperature) until the reference comes to it, then hands back to the position loop (its PID
+restarted: the feed-forward carries the new branch's drive). A turn that no longer comes (the
+reference runs away without decelerating) or 10 s end a crossing. A jump (a staircase) gives
+no warning: for 1 s after one nothing is anticipated.
+
+(A second mode, resting a wire at a standing reference on the cooling side of the gap, was
+tried on the staircase and never won the search: it was removed. See
+experiments/thesis/README.md, KP + PI.)
 
 The supervisor returns the drive (V) while it acts and NaN otherwise; ``released`` is True on
 the step it hands back. Plain float arithmetic around KP kernel calls.
@@ -40,27 +36,18 @@ __all__ = ["GapSupervisor"]
 
 _RATE_TAU_S = 0.1    # filter of the reference's derivatives, s
 _JUMP_MM_S = 100.0   # a reference faster than this jumped (a staircase gives no warning)
-_QUIET_S = 1.0       # no anticipation or rest this long after a jump, s
+_QUIET_S = 1.0       # no anticipation this long after a jump, s
 _MOVED_MM = 0.05     # the wire has left the gap once it moved this far, mm
 _LATCH_MAX_S = 10.0  # a crossing ends after this long in any case, s
-_STILL_MM_S = 0.01   # a reference slower than this stands still, mm/s
-_SETTLE_S = 0.5      # ... for this long before the wire may rest, s
-_REST_RATE_C_S = 5.0  # how fast the rest set-point comes down, C/s
-_REST_MOVED_MM = 0.03  # the cooling branch is reached once the wire moved this far down, mm
 
 
 class GapSupervisor:
     """See the module docstring. ``ctrl`` is the :class:`~smaexp.control.kp_pi.
-    InverseKPPIController` it supervises (its memories, heat balance, drive range and inner
-    temperature PID)."""
+    InverseKPPIController` it supervises (its memories, heat balance and drive range)."""
 
-    def __init__(self, ctrl, *, anticipate: bool, scale: float, rest_band_mm: float,
-                 rest_margin_c: float):
+    def __init__(self, ctrl, *, scale: float):
         self.ctrl = ctrl
-        self.anticipate = anticipate
         self.scale = scale
-        self.rest_band_mm = rest_band_mm
-        self.rest_margin_c = rest_margin_c
         self.reset()
 
     def reset(self) -> None:
@@ -72,12 +59,6 @@ class GapSupervisor:
         self._latch = 0          # -1/+1: crossing down/up; -2/+2: across, waiting
         self._latch_d = 0.0
         self._latch_end = 0.0
-        self._still_since = math.inf
-        self._resting = False
-        self._t_rest = 0.0
-        self._d_rest = 0.0
-        self._floor = 0.0
-        self._frozen = False
 
     # -- the reference -------------------------------------------------------------------------
 
@@ -151,59 +132,12 @@ class GapSupervisor:
             self.released = True
         return v
 
-    # -- rest ----------------------------------------------------------------------------------
-
-    def _rest(self, t: float, r: float, d: float, T: float, dt: float) -> float:
-        c = self.ctrl
-        band = self.rest_band_mm
-        still = -_STILL_MM_S < self._rd < _STILL_MM_S and t >= self._quiet_until
-        if not self._resting:
-            if still and -band < r - d < band:
-                if self._still_since == math.inf:
-                    self._still_since = t
-                if t - self._still_since < _SETTLE_S:
-                    return math.nan
-                self._resting = True
-                self._t_rest = T
-                self._d_rest = d
-                self._frozen = False
-                self._floor = self._far_side(d, -1) + self.rest_margin_c
-                c.temp_pid.reset()
-            else:
-                self._still_since = math.inf
-                return math.nan
-        elif not still or not -2.0 * band < r - d < 2.0 * band:
-            self._resting = False
-            self._still_since = math.inf
-            self.released = True
-            return math.nan
-        if not self._frozen:
-            if d < self._d_rest - _REST_MOVED_MM:
-                self._t_rest = T + self.rest_margin_c
-                self._frozen = True
-            else:
-                self._t_rest -= _REST_RATE_C_S * dt
-                if self._t_rest <= self._floor:
-                    self._t_rest = self._floor
-                    self._frozen = True
-        target = self._t_rest
-        vff = c._hold_drive(target)
-        tp = c.temp_pid
-        tp.pid.set_limits(c.v_min - vff, c.v_max - vff)
-        return vff + tp.voltage(target, T, dt)
-
     # -- the step ------------------------------------------------------------------------------
 
     def step(self, t: float, r: float, d: float, T: float, dt: float) -> float:
         """The drive (V) while the supervisor acts, NaN while the position loop does."""
         self.released = False
         self._reference_rates(t, r, dt)
-        if self._latch != 0:
-            return self._crossing(t, r, d, T)
-        if self.anticipate and not self._resting:
+        if self._latch == 0:
             self._maybe_latch(t, d, T)
-            if self._latch != 0:
-                return self._crossing(t, r, d, T)
-        if self.rest_band_mm > 0.0:
-            return self._rest(t, r, d, T, dt)
-        return math.nan
+        return self._crossing(t, r, d, T) if self._latch != 0 else math.nan

@@ -129,11 +129,9 @@ class InverseKPPIController(InverseKPController):
 
     def __init__(self, model, *, variant: str = "direct", position_pid: PID | None = None,
                  heat_balance: HeatBalance | None = None, v_min: float = 0.0,
-                 v_max: float = 7.0, rate_tau_s: float = 0.2,
-                 integral_deadband_mm: float = 0.0, anticipate: bool = False,
-                 anticipation_scale: float = 1.0, rest_band_mm: float = 0.0,
-                 rest_margin_c: float = 2.0, ff_gain: float = 1.0, ff_fade_mm: float = 0.0,
-                 **kw):
+                 v_max: float = 7.0, rate_tau_s: float = 0.2, anticipate: bool = False,
+                 anticipation_scale: float = 1.0, ff_gain: float = 1.0,
+                 ff_fade_mm: float = 0.0, **kw):
         if variant not in VARIANTS:
             raise SpecError(f"variant must be one of {', '.join(VARIANTS)}, got {variant!r}",
                             key="variant")
@@ -150,27 +148,17 @@ class InverseKPPIController(InverseKPController):
         if variant == "cascade" and tp is not None and tp.actuation != "voltage":
             raise SpecError("the cascade's inner loop adds the heat-balance drive in volts: "
                             "temp_pid.actuation must be 'voltage'", key="temp_pid.actuation")
-        for name, v in (("integral_deadband_mm", integral_deadband_mm),
-                        ("ff_gain", ff_gain), ("ff_fade_mm", ff_fade_mm),
-                        ("anticipation_scale", anticipation_scale),
-                        ("rest_band_mm", rest_band_mm), ("rest_margin_c", rest_margin_c)):
+        for name, v in (("ff_gain", ff_gain), ("ff_fade_mm", ff_fade_mm),
+                        ("anticipation_scale", anticipation_scale)):
             if not (math.isfinite(v) and v >= 0):
                 raise SpecError(f"{name} must be a finite number >= 0, got {v!r}", key=name)
-        if (anticipate or rest_band_mm > 0) and (variant != "direct" or heat_balance is None):
-            raise SpecError("anticipate and rest_band_mm need the direct variant and its heat "
-                            "balance", key="anticipate" if anticipate else "rest_band_mm")
-        self.integral_deadband_mm = float(integral_deadband_mm)
+        if anticipate and variant != "direct":
+            raise SpecError("anticipate needs the direct variant", key="anticipate")
         self.ff_gain = float(ff_gain)
         self.ff_fade_mm = float(ff_fade_mm)
         self.anticipate = bool(anticipate)
         self.anticipation_scale = float(anticipation_scale)
-        self.rest_band_mm = float(rest_band_mm)
-        self.rest_margin_c = float(rest_margin_c)
-        self._supervised = self.anticipate or self.rest_band_mm > 0.0
-        self._gap = GapSupervisor(self, anticipate=self.anticipate,
-                                  scale=self.anticipation_scale,
-                                  rest_band_mm=self.rest_band_mm,
-                                  rest_margin_c=self.rest_margin_c)
+        self._gap = GapSupervisor(self, scale=self.anticipation_scale)
         self.variant = variant
         self.position_pid = position_pid if position_pid is not None else PID(kp=1.0)
         self.heat_balance = heat_balance
@@ -193,7 +181,6 @@ class InverseKPPIController(InverseKPController):
     def reset(self) -> None:
         super().reset()
         self.position_pid.reset()
-        self._ki = self.position_pid.ki
         self._tff_prev = math.nan
         self._dtff = 0.0
         self._gap.reset()
@@ -221,10 +208,6 @@ class InverseKPPIController(InverseKPController):
         tff = self._clip_cmd(tff)  # finite, inside [T_lo, T_hi] (holds the last if not)
         pos = self.position_pid
         if self._cascade:
-            if self.integral_deadband_mm > 0.0:
-                err = reference - d
-                pos.ki = 0.0 if -self.integral_deadband_mm < err < self.integral_deadband_mm \
-                    else self._ki
             pos.set_limits(self._t_lo - tff, self._t_hi - tff)
             tc = tff + pos.update(reference, d, dt)
             vff = self._drive_ff(tc, dt)
@@ -239,16 +222,12 @@ class InverseKPPIController(InverseKPController):
                 w = 1.0 - abs(reference - d) / fade
                 vff = vff * w if w > 0.0 else 0.0
             pos.set_limits(self.v_min - vff, self.v_max - vff)
-            v = self._gap.step(t, reference, d, T, dt) if self._supervised else math.nan
+            v = self._gap.step(t, reference, d, T, dt) if self.anticipate else math.nan
             if self._gap.released:
                 pos.reset()  # the feed-forward carries the new branch's drive
             if v == v:
                 v = self.v_min if v < self.v_min else (self.v_max if v > self.v_max else v)
             else:
-                if self.integral_deadband_mm > 0.0:
-                    err = reference - d
-                    pos.ki = 0.0 if -self.integral_deadband_mm < err < self.integral_deadband_mm \
-                        else self._ki
                 v = vff + pos.update(reference, d, dt)
                 v = self.v_min if v < self.v_min else (self.v_max if v > self.v_max else v)
         self._t_last = t

@@ -53,17 +53,10 @@ class InverseKPPICtrl(_KPFields):
     v_min: float = Field(0.0, ge=0, description="drive range of the direct variant (V)")
     v_max: float = Field(7.0, gt=0, description="V")
     rate_tau_s: float = Field(0.2, gt=0, description="filter of dT_ff/dt (s)")
-    integral_deadband_mm: float = Field(0.0, ge=0, description="the position PID does not "
-                                        "integrate while |e| is below this (mm): no hunting "
-                                        "across the hysteresis gap")
     anticipate: bool = Field(False, description="cross the hysteresis gap before the "
                                                 "reference's predicted turn (direct variant)")
     anticipation_scale: float = Field(1.0, ge=0, description="start the crossing when the turn "
                                       "is predicted within scale x half the crossing time")
-    rest_band_mm: float = Field(0.0, ge=0, description="a wire within this of a standing "
-                                "reference rests on the cooling side of the gap (mm); 0 = off")
-    rest_margin_c: float = Field(2.0, ge=0, description="rest this far above the cooling "
-                                 "branch (deg C)")
 
     ff_gain: float = Field(1.0, ge=0, description="scale of the heat-balance drive (direct "
                            "variant); 0 = the position PID alone")
@@ -80,9 +73,8 @@ class InverseKPPICtrl(_KPFields):
         return kp_pi.InverseKPPIController(
             model, variant=self.variant, position_pid=self.position_pid.make(),
             heat_balance=hb, v_min=self.v_min, v_max=self.v_max, rate_tau_s=self.rate_tau_s,
-            integral_deadband_mm=self.integral_deadband_mm, anticipate=self.anticipate,
-            anticipation_scale=self.anticipation_scale, rest_band_mm=self.rest_band_mm,
-            rest_margin_c=self.rest_margin_c, ff_gain=self.ff_gain, ff_fade_mm=self.ff_fade_mm,
+            anticipate=self.anticipate, anticipation_scale=self.anticipation_scale,
+            ff_gain=self.ff_gain, ff_fade_mm=self.ff_fade_mm,
             gamma=self.gamma, bounds=self.bounds, adapt=self.adapt,
             temp_pid=self.temp_pid.make(), mode="track", ambient_c=ambient_c,
             max_temperature_cmd_c=self.max_temperature_cmd_c, weights_every_s=weights_every_s,
