@@ -62,21 +62,9 @@ from smaexp.spec import loads_spec  # noqa: E402
 
 # -- the thesis's numbers ------------------------------------------------------------------
 
-#: Table 3, "Estimated weight values after adaptation of 123 seconds": row i, column j (i <= j),
-#: our theta[i, j] layout (row = down switch s_i, column = up switch s_j).
-TABLE3 = np.array([
-    [37.4057, 0.5529, 0.5529, 0.5529, 0.5529, 0.5529, 0.5529, 0.5529, 0.2292, 0.100],
-    [0, 0.6715, 0.5637, 0.4588, 0.4006, 0.3857, 0.4155, 0.4494, 0.2292, 0.100],
-    [0, 0, 0.8661, 0.5023, 0.2305, 0.1909, 0.2372, 0.2943, 0.1756, 0.100],
-    [0, 0, 0, 0.7132, 0.2988, 0.1681, 0.2195, 0.2646, 0.1613, 0.100],
-    [0, 0, 0, 0, 0.4433, 0.1742, 0.2074, 0.2497, 0.1468, 0.100],
-    [0, 0, 0, 0, 0, 0.3722, 0.3078, 0.4049, 0.1488, 0.100],
-    [0, 0, 0, 0, 0, 0, 0.5642, 0.6702, 0.2207, 0.100],
-    [0, 0, 0, 0, 0, 0, 0, 0.9260, 0.2843, 0.100],
-    [0, 0, 0, 0, 0, 0, 0, 0, 0.2806, 0.100],
-    [0, 0, 0, 0, 0, 0, 0, 0, 0, 0.100]])
+from smaexp.analysis.table3 import K, RANGE_MM, TABLE3, loop_of, weight_features  # noqa: E402,F401
 
-K, RANGE_MM, GAMMA, DURATION_S = 10, (0.0, 18.0), 10.0, 123.0    # Ch. VI-A (a), (c), (d)
+GAMMA, DURATION_S = 10.0, 123.0    # Ch. VI-A (c), (d); K = 10 and 0-18 mm: analysis.table3
 INIT_WEIGHT = 0.1          # Table 3, column 10
 WARMUP_S = 20.0            # our choice (see the module docstring and docs/thesis-rig.md)
 SLOWDOWN = 4.0             # eq. (27)'s frequencies / 4, as experiments/thesis/ident_kp.yaml
@@ -106,27 +94,6 @@ NAMES = [p[0] for p in PARAMS]
 
 
 # -- features ------------------------------------------------------------------------------
-
-def loop_of(theta: np.ndarray, n: int = 1801):
-    """The major loop of a KP inverse model: input 0 -> 18 -> 0 mm, rising and falling output."""
-    m = KPModel(K=K, input_range=RANGE_MM).set_weights(theta)
-    u = np.linspace(*RANGE_MM, n)
-    y = m.predict(np.concatenate([u, u[::-1]]))
-    return u, y[:n], y[n:][::-1]
-
-
-def weight_features(theta: np.ndarray) -> dict:
-    """The Table 3 / Fig. 30 figures of a weight matrix (see TARGETS)."""
-    u, up, dn = loop_of(theta)
-    g = np.arange(4.0, 14.01, 0.5)
-    s = np.arange(2.0, 16.01, 0.5)
-    iu = np.triu_indices(K - 1)
-    return {"theta11": float(theta[0, 0]), "top": float(theta[:, :K - 1].sum()),
-            "slope": float(np.polyfit(s, np.interp(s, u, up), 1)[0]),
-            "width": float(np.mean(np.interp(g, u, dn) - np.interp(g, u, up))),
-            "npos": int((theta[:, :K - 1][iu] > 0.05).sum()),
-            "rise_at_2": float(np.interp(2.0, u, up)), "rise_at_16": float(np.interp(16.0, u, up))}
-
 
 def data_width(d: np.ndarray, T: np.ndarray, dt: float, lo: float = 3.0, hi: float = 14.0) -> float:
     """Fig. 27's direction from the measured data: per 1 mm bin of the displacement, the mean

@@ -97,3 +97,38 @@ def test_refuses_runs_it_cannot_split(tmp_path, runs):
     (tmp_path / "other" / "spec.yaml").write_text(spec)
     with pytest.raises(DataFileError, match="martensite fraction"):
         error_budget(tmp_path / "other")
+
+
+def test_a_low_reading_junction_costs_the_budget_nothing_in_itself(tmp_path):
+    """A thermocouple that reads a fixed fraction of the wire's excess over ambient (coupling
+    0.5, no lag: the thesis rig's junction without its thermal mass) is a calibration, not an
+    error: the perfect inverse commands in the sensor's units (so it still tracks) and the
+    budget maps command and reading back through the sensor's static inverse (so the model
+    term stays 0 and the thermocouple term is the noise's). Before the static map the oracle
+    drove the wire to twice its excess and the thermocouple term was most of the error."""
+    from smaexp.analysis.error_budget import _wire_scale
+    from smaexp.plants.sensors import SensorParams
+
+    p = SensorParams(noise=0.2, quantization=0.1, coupling=0.5, gain_error=0.01, offset=-1.5)
+    plant = SimulatedWire(thermocouple=p)
+    x = np.array([20.0, 47.5, 80.0, 95.25])
+    back = _wire_scale(plant, np.array([p.steady_state(v, 20.0) for v in x]))
+    np.testing.assert_allclose(back, x, rtol=0, atol=1e-12)
+
+    spec = tmp_path / "o.yaml"
+    spec.write_text("""\
+name: oracle_low_tc
+seed: 3
+duration: 8.0
+dt: 0.002
+reference: {kind: sine, offset: 8.0, amplitude: 3.0, frequency_hz: 0.2, phase_deg: -90}
+plant: {kind: simulated_wire, thermocouple: {noise: 0.2, quantization: 0.1, coupling: 0.5}}
+controller: {kind: inverse_oracle, temp_pid: {kp: 3.2, ki: 1.0}}
+""")
+    b = error_budget(execute(load_spec(spec), tmp_path / "data").run_dir, skip_s=2.0)
+    rms = b.rms()
+    assert np.max(np.abs(b.terms["model"][b.window])) < 1e-9
+    # it tracks as the perfect inverse does with the default sensor on this fast sine (2.44 mm,
+    # the loop's lag): the command is in the sensor's units
+    assert rms["tracking"] < 3.0
+    assert rms["thermocouple"] < 0.25 * rms["tracking"]  # the noise, doubled by the 1/coupling

@@ -197,12 +197,12 @@ def test_html_renders_in_headless_chromium_with_figures(small, tmp_path):
     assert shot.exists() and shot.read_bytes().startswith(PNG_MAGIC)
     import matplotlib.image as mpimg
     img = mpimg.imread(shot)[..., :3]
-    # the figures are drawn in matplotlib's C0/C1 colours; the page's own styles are greys only,
-    # so such pixels exist only if the embedded images were decoded and shown
+    # the tracking figures (the first on the page, beside their tables) draw the response in
+    # matplotlib's C0 blue; the page's own styles are greys only, so such pixels exist only if
+    # the embedded images were decoded and shown
     c0 = np.array([31, 119, 180]) / 255
-    c1 = np.array([255, 127, 14]) / 255
     near = lambda c: np.count_nonzero(np.all(np.abs(img - c) < 0.08, axis=-1))  # noqa: E731
-    assert near(c0) > 200 and near(c1) > 200
+    assert near(c0) > 200
 
 
 def test_second_report_runs_nothing_new(small, capsys):

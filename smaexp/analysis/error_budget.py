@@ -16,6 +16,15 @@ the tracking error ``e = r - d_m`` telescopes, for every sample::
       + (d - d_m)               lvdt:          the displacement reading is not the wire's
 
 (model + loop + thermocouple + lvdt == e up to rounding; ``ErrorBudget.residual`` shows it).
+
+Temperatures are compared on the wire's scale: the command and the reading are in the
+thermocouple's units (an inverse model learns measured temperatures), so before probing they
+go through the sensor's *static* inverse, ``S^-1(s) = T_amb + ((s - offset) / (1 + gain_error)
+- T_amb) / coupling`` (:meth:`smaexp.plants.sensors.SensorParams.steady_state` inverted): the
+wire temperature at which a settled thermocouple reads ``s``. A sensor that reads low by a
+fixed calibration (the thesis rig's junction, coupling 0.5) then costs nothing in itself; its
+lag and noise remain in the thermocouple term. With the default sensor (coupling 1, no gain
+error or offset) ``S^-1`` is the identity.
 A perfect inverse has model = 0 wherever the reference is inside the stroke; its whole error
 is the loop's and the sensors': the "perfect-inverse floor", the tracking RMS of the same spec
 with ``controller.kind: inverse_oracle`` (:mod:`smaexp.control.oracle`).
@@ -112,8 +121,14 @@ def error_budget_arrays(plant, *, t, reference, displacement, displacement_true,
             in ("load_change", "wire_break") for f in plant.faults):
         raise ValueError("the error budget needs a run without load_change or wire_break "
                          "faults (they move the displacement map)")
+    if getattr(plant, "faults", None) and any(
+            (f.get("kind") if isinstance(f, dict) else getattr(f, "kind", None)) == "ambient_step"
+            for f in plant.faults):
+        raise ValueError("the error budget needs a run without an ambient_step fault (it moves "
+                         "the thermocouple's static map)")
     plant.reset()
     truth = WireTruth(plant)
+    Tc, Tm = _wire_scale(plant, Tc), _wire_scale(plant, Tm)
     h = plant.hysteresis
     pc = np.empty(n)
     pm = np.empty(n)
@@ -142,6 +157,19 @@ def error_budget_arrays(plant, *, t, reference, displacement, displacement_true,
     for v in terms.values():
         window &= np.isfinite(v)
     return ErrorBudget(t=t, tracking=e, terms=terms, window=window, skip_s=float(skip_s))
+
+
+def _wire_scale(plant, s: np.ndarray) -> np.ndarray:
+    """Thermocouple units -> the wire temperature a settled sensor would be reading (the
+    module docstring's ``S^-1``); the identity for the default sensor, bit for bit."""
+    from smaexp.plants.sensors import THERMOCOUPLE, SensorParams
+
+    p = plant.thermocouple if plant.thermocouple is not None else THERMOCOUPLE
+    p = p if isinstance(p, SensorParams) else SensorParams(**dict(p))
+    if p.coupling == 1.0 and p.gain_error == 0.0 and p.offset == 0.0:
+        return s
+    amb = float(plant.ambient_c)
+    return amb + ((s - p.offset) / (1.0 + p.gain_error) - amb) / p.coupling
 
 
 def error_budget(run_dir, *, skip_s: float = 10.0, command: str = "temperature_cmd") -> ErrorBudget:

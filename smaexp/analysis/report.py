@@ -67,12 +67,15 @@ class Report:
 
 def compute_report(runs: Sequence[RunData], window: MetricsWindow = DEFAULT_WINDOW,
                    name: str = "report",
-                   builders: Sequence[Callable[[Context], list[Table]]] | None = None) -> Report:
-    """All the report's numbers and tables, from loaded runs (no I/O)."""
+                   builders: Sequence[Callable[[Context], list[Table]]] | None = None,
+                   extras: dict[str, Any] | None = None) -> Report:
+    """All the report's numbers and tables, from loaded runs (no I/O but what a builder reads
+    of the runs' own folders: the error budget). ``extras``: what builders read beside the runs
+    (``"sensitivity"``: :func:`smaexp.analysis.sensitivity.sensitivity_scores`)."""
     rows: list[dict[str, Any]] = []
     for r in runs:
         rows.extend(run_metrics(r, window))
-    ctx = Context(rows=rows, runs=runs, window=window)
+    ctx = Context(rows=rows, runs=runs, window=window, extras=dict(extras or {}))
     tables = [t for b in (BUILDERS if builders is None else builders) for t in b(ctx)]
     problems = [f"{r.run_id}: {p}" for r in runs for p in r.problems]
     for r in runs:

@@ -60,6 +60,8 @@ class SuiteEntry:
     spec: Path
     overrides: tuple[str, ...] = ()
     label: str | None = None
+    group: str | None = None                  # "sensitivity": an entry of the sensitivity map
+    cell: tuple[float, float] | None = None   # its (frequency_hz, amplitude_mm); None: the bound
 
 
 @dataclass(frozen=True)
@@ -69,6 +71,7 @@ class Suite:
     entries: tuple[SuiteEntry, ...]
     window: MetricsWindow = MetricsWindow()
     description: str = ""
+    sensitivity: Any = None   # analysis.sensitivity.Sensitivity: the suite's frequency x amplitude map
 
 
 def _window_from(raw: Any, file: str, base: MetricsWindow = MetricsWindow()) -> MetricsWindow:
@@ -104,7 +107,6 @@ def load_suite(path: str | os.PathLike) -> Suite:
     Spec paths are resolved relative to the suite file and must exist. Raises
     :class:`~smaexp.errors.SpecError` naming the file, line and key on any problem.
     """
-    from ..spec.overrides import rebase_item
     from ..spec.yamlfile import parse_yaml, read_spec_text
 
     path = Path(path)
@@ -117,7 +119,7 @@ def load_suite(path: str | os.PathLike) -> Suite:
             return Suite(name=str(data.get("name") or path.stem), path=path,
                          entries=(SuiteEntry(spec=path),), description=str(data.get("description", "")))
         raise SpecError("missing key (expected a list of spec files)", file=file, line=1, key="runs")
-    allowed = {"name", "description", "metrics", "runs"}
+    allowed = {"name", "description", "metrics", "runs", "sensitivity"}
     for k in data:
         if k not in allowed:
             raise SpecError(f"unknown key; expected one of {', '.join(sorted(allowed))}", file=file,
@@ -126,38 +128,47 @@ def load_suite(path: str | os.PathLike) -> Suite:
     if not isinstance(runs, list) or not runs:
         raise SpecError("expected a non-empty list of spec files", file=file,
                         line=lines.get(("runs",)), key="runs")
-    entries = []
-    for i, item in enumerate(runs):
-        key = f"runs[{i}]"
-        line = lines.get(("runs", i))
-        if isinstance(item, str):
-            item = {"spec": item}
-        if not isinstance(item, dict) or "spec" not in item:
-            raise SpecError("expected a spec file name or a mapping with 'spec' (and optional 'set', "
-                            "'label')", file=file, line=line, key=key)
-        extra = set(item) - {"spec", "set", "label"}
-        if extra:
-            raise SpecError(f"unknown key {sorted(extra)[0]!r}; expected spec, set, label", file=file,
-                            line=line, key=key)
-        sets = item.get("set") or []
-        if isinstance(sets, str):
-            sets = [sets]
-        if not isinstance(sets, list) or not all(isinstance(s, str) and "=" in s for s in sets):
-            raise SpecError("expected a list of key.path=value overrides", file=file, line=line,
-                            key=f"{key}.set")
-        # paths in a suite's overrides are written relative to the suite file; --set values
-        # are relative to the current folder, which is what load_spec expects of them
-        sets = [rebase_item(x, path.parent, Path.cwd()) for x in sets]
-        spec = Path(str(item["spec"])).expanduser()
-        if not spec.is_absolute():
-            spec = path.parent / spec
-        if not spec.is_file():
-            raise SpecError(f"spec file not found: {spec}", file=file, line=line, key=f"{key}.spec")
-        label = item.get("label")
-        entries.append(SuiteEntry(spec=spec, overrides=tuple(sets),
-                                  label=None if label is None else str(label)))
+    entries = [parse_entry(item, f"runs[{i}]", lines.get(("runs", i)), path, file)
+               for i, item in enumerate(runs)]
+    window = _window_from(data.get("metrics"), file)
+    sens = None
+    if "sensitivity" in data:
+        from .sensitivity import parse_sensitivity
+        sens = parse_sensitivity(data["sensitivity"], entries, window, path=path, file=file, lines=lines)
     return Suite(name=str(data.get("name") or path.stem), path=path, entries=tuple(entries),
-                 window=_window_from(data.get("metrics"), file), description=str(data.get("description", "")))
+                 window=window, description=str(data.get("description", "")), sensitivity=sens)
+
+
+def parse_entry(item: Any, key: str, line: int | None, path: Path, file: str) -> SuiteEntry:
+    """One ``runs:`` item (a spec file name, or a mapping with ``spec``, ``set``, ``label``) of
+    the suite file at ``path``; errors name ``file``, ``line`` and ``key``."""
+    from ..spec.overrides import rebase_item
+
+    if isinstance(item, str):
+        item = {"spec": item}
+    if not isinstance(item, dict) or "spec" not in item:
+        raise SpecError("expected a spec file name or a mapping with 'spec' (and optional 'set', "
+                        "'label')", file=file, line=line, key=key)
+    extra = set(item) - {"spec", "set", "label"}
+    if extra:
+        raise SpecError(f"unknown key {sorted(extra)[0]!r}; expected spec, set, label", file=file,
+                        line=line, key=key)
+    sets = item.get("set") or []
+    if isinstance(sets, str):
+        sets = [sets]
+    if not isinstance(sets, list) or not all(isinstance(s, str) and "=" in s for s in sets):
+        raise SpecError("expected a list of key.path=value overrides", file=file, line=line,
+                        key=f"{key}.set")
+    # paths in a suite's overrides are written relative to the suite file; --set values
+    # are relative to the current folder, which is what load_spec expects of them
+    sets = [rebase_item(x, path.parent, Path.cwd()) for x in sets]
+    spec = Path(str(item["spec"])).expanduser()
+    if not spec.is_absolute():
+        spec = path.parent / spec
+    if not spec.is_file():
+        raise SpecError(f"spec file not found: {spec}", file=file, line=line, key=f"{key}.spec")
+    label = item.get("label")
+    return SuiteEntry(spec=spec, overrides=tuple(sets), label=None if label is None else str(label))
 
 
 # ------------------------------------------------------------------------------------ runs
@@ -170,77 +181,8 @@ class RunRef:
     run_dir: Path
     source: str
     label: str | None = None
-
-
-def find_matching_run(data_root: str | os.PathLike, spec_hash: str, seed: int,
-                      catalog: Sequence[Mapping[str, Any]] | None = None) -> Path | None:
-    """The latest completed run with this seed and spec hash (:func:`smaexp.run.provenance.spec_hash`:
-    the resolved spec and the contents of the files it names). ``catalog``: the runs'
-    metas (:func:`smaexp.run.store.list_runs`, oldest first) if already read."""
-    from ..run import store
-
-    best = None
-    for meta in (store.list_runs(data_root) if catalog is None else catalog):
-        if meta.get("status") != "completed" or meta.get("seed") != seed:
-            continue
-        d = Path(meta["path"])
-        if meta.get("spec_hash") == spec_hash and (d / store.SIGNALS).exists():
-            best = d  # list_runs is oldest first: keep the latest
-    return best
-
-
-def resolve_runs(items: Sequence[str], data_root: str | os.PathLike, *, overrides: Sequence[str] = (),
-                 fresh: bool = False, on_event: Callable[[str, str, str], None] | None = None) -> tuple[list[RunRef], Suite | None]:
-    """Turn command-line items (suite files, spec files, run ids) into runs, running what is missing.
-
-    A ``.yaml``/``.yml`` item that exists is a suite (or a spec); anything else is a run id
-    (see :func:`smaexp.run.store.find_run`). ``overrides`` (``key=value``) apply to every spec of
-    a suite after the entry's own. ``on_event(kind, name, run_id)`` is told of each run as it is
-    ``reused``, ``running`` (before it starts), ``ran`` or ``given``. ``fresh=True`` runs every
-    suite spec anew (no reuse; e.g. after the plant's code changed, which the spec hash does
-    not capture). Returns the runs and the
-    first suite (whose metrics window the report uses), or None.
-    """
-    from ..run import provenance, store
-    from ..run.session import execute
-    from ..spec import load_spec
-
-    refs: list[RunRef] = []
-    first_suite: Suite | None = None
-    tell = on_event or (lambda *a: None)
-    catalog = None if fresh else store.list_runs(data_root)  # read once; new runs appended
-    for item in items:
-        p = Path(item)
-        if p.suffix.lower() in (".yaml", ".yml") and p.exists():
-            suite = load_suite(p)
-            first_suite = first_suite or suite
-            for entry in suite.entries:
-                loaded = load_spec(entry.spec, list(entry.overrides) + list(overrides))
-                found = None if fresh else find_matching_run(
-                    data_root, provenance.spec_hash(loaded), loaded.spec.seed, catalog)
-                if found is not None:
-                    refs.append(RunRef(found.name, found, "reused", entry.label))
-                    tell("reused", loaded.spec.name, found.name)
-                    continue
-                tell("running", loaded.spec.name, "")
-                out = execute(loaded, data_root)
-                if out.meta.get("status") != "completed":
-                    raise DataFileError(f"run {out.run_id} of {entry.spec} ended {out.meta.get('status')}"
-                                        f" ({out.meta.get('reason')}); the report needs completed runs",
-                                        file=str(out.run_dir))
-                refs.append(RunRef(out.run_id, out.run_dir, "ran", entry.label))
-                if catalog is not None:
-                    catalog.append({**out.meta, "path": str(out.run_dir)})
-                tell("ran", loaded.spec.name, out.run_id)
-        elif p.suffix.lower() in (".yaml", ".yml") and not (p.is_dir() and (p / store.META).exists()):
-            raise UsageError(f"suite or spec file not found: {item}")
-        else:
-            d = store.find_run(data_root, item)
-            refs.append(RunRef(d.name, d, "given"))
-            tell("given", item, d.name)
-    if not refs:
-        raise UsageError("nothing to report: give a suite file, spec files or run ids")
-    return refs, first_suite
+    group: str | None = None          # "sensitivity": a run of the suite's sensitivity map
+    cell: dict | None = None          # its cell: {"frequency_hz", "amplitude_mm"} (None: the bound's)
 
 
 @dataclass
@@ -341,3 +283,6 @@ def controller_label(meta: Mapping[str, Any]) -> str:
     if "kp" in k:
         return "KP model"
     return kind or "?"
+
+
+from .resolve import find_matching_run, resolve_runs  # noqa: E402,F401 (re-exported: their home is resolve.py)

@@ -14,7 +14,7 @@ a new section is a new builder, added there (or to a report's own list).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Callable, Sequence
 
 from .rows import STEP_METRICS, value
@@ -65,6 +65,7 @@ class Context:
     rows: list[dict[str, Any]]
     runs: Sequence[RunData]
     window: MetricsWindow
+    extras: dict[str, Any] = field(default_factory=dict)   # e.g. "sensitivity": analysis.sensitivity scores
 
     def of_test(self, test: str) -> list[RunData]:
         return [r for r in self.runs if r.test == test]
@@ -296,6 +297,22 @@ def provenance_table(ctx: Context) -> list[Table]:
 
 
 #: the report's tables, in order (see the module docstring)
+def _table3(ctx: Context) -> list[Table]:
+    from .table3 import table3_table
+    return table3_table(ctx)
+
+
+def _budget(ctx: Context) -> list[Table]:
+    from .budget_table import error_budget_table
+    return error_budget_table(ctx)
+
+
+def _sensitivity(ctx: Context) -> list[Table]:
+    from .sensitivity import sensitivity_table
+    return sensitivity_table(ctx)
+
+
 BUILDERS: list[Callable[[Context], list[Table]]] = [
-    sinusoid_table, step_table, steps_detail_table, other_tables, identification_table, provenance_table,
+    sinusoid_table, step_table, _budget, steps_detail_table, _sensitivity, other_tables,
+    identification_table, _table3, provenance_table,
 ]

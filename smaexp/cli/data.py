@@ -7,7 +7,7 @@ from pathlib import Path
 from typing import Annotated, Optional
 
 import typer
-from typer.core import TyperCommand
+from .common import Command
 
 DataOpt = Annotated[Path, typer.Option("--data", help="data root (runs are in DATA/runs/<run_id>)")]
 MapOpt = Annotated[Optional[list[str]], typer.Option(
@@ -22,7 +22,7 @@ ZeroOpt = Annotated[Optional[list[str]], typer.Option(
                    "repeated; a reference in mm moves with the displacement")]
 
 
-class _GreedyValidate(TyperCommand):
+class _GreedyValidate(Command):
     """``--validate A B C`` takes every value up to the next option (as well as the repeated
     ``--validate A --validate B`` and ``--validate A,B`` forms): without this, B and C would
     silently become training runs."""
@@ -138,8 +138,15 @@ def register(app: typer.Typer) -> None:
         reading = dict(column_map=map_, units=unit, supply_v=supply_v, zero=zero)
         train = load_datasets(sources, data, **reading)
         vals = load_datasets(_split(validate), data, **reading)
-        res = fitting.fit_model(train, model=model, input=input_, output=output,
-                                settings=parse_settings(set_), online=online, thermal=thermal, validate=vals)
+        from threadpoolctl import threadpool_limits
+
+        # one BLAS thread: the fits' many small solves spend more time spinning up BLAS threads
+        # than computing (measured: 11 s with one thread, 39 s with the default, for the
+        # README's thermal fit on 2 cores)
+        with threadpool_limits(limits=1, user_api="blas"):
+            res = fitting.fit_model(train, model=model, input=input_, output=output,
+                                    settings=parse_settings(set_), online=online, thermal=thermal,
+                                    validate=vals)
         path = fitting.save_fit(res, out)
         if as_json:
             typer.echo(json.dumps(_fit_json(res, path), indent=1, allow_nan=False))

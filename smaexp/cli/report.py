@@ -17,7 +17,7 @@ from .common import DataOpt
 def make_report(items: Sequence[str], data_root: str | os.PathLike, out_dir: str | os.PathLike, *,
                 overrides: Sequence[str] = (), fresh: bool = False, skip_s: float | None = None,
                 step_skip_s: float | None = None, name: str | None = None, figures: bool = True,
-                on_event: Callable[[str, str, str], None] | None = None):
+                on_event: Callable[[str, str, str], None] | None = None, jobs: int = 1):
     """Resolve (and run what is missing), compute, draw and write the report folder.
 
     Writes ``report.md``, ``metrics.csv``, ``metrics.json``, ``report.html`` and the figure PNGs
@@ -27,20 +27,30 @@ def make_report(items: Sequence[str], data_root: str | os.PathLike, out_dir: str
     from ..run.files import atomic_write, atomic_write_text
 
     refs, suite = R.resolve_runs(items, data_root, overrides=overrides, fresh=fresh,
-                                   on_event=on_event)
+                                   on_event=on_event, jobs=jobs)
     window = suite.window if suite is not None else DEFAULT_WINDOW
     for opt, key, v in (("--skip", "skip_s", skip_s), ("--step-skip", "step_skip_s", step_skip_s)):
         if v is not None:
             if not v >= 0:
                 raise UsageError(f"{opt} must be a number of seconds >= 0, got {v!r}")
             window = replace(window, **{key: float(v)}, halve_short=False)
-    runs = [R.load_run(ref) for ref in refs]
+    from ..analysis.sensitivity import sensitivity_scores
+
+    sens = sensitivity_scores(refs, window.skip_s)   # read a row group at a time, not loaded
+    runs = [R.load_run(ref) for ref in refs if not (ref.group or "").startswith("sensitivity")]
     one_suite = suite is not None and len(items) == 1
-    rep = R.compute_report(runs, window, name=name or (suite.name if one_suite else Path(out_dir).name))
+    rep = R.compute_report(runs, window, name=name or (suite.name if one_suite else Path(out_dir).name),
+                           extras={"sensitivity": sens})
     figs = []
     if figures:
-        from ..analysis.figures import report_figures
+        from ..analysis.figures import Figure, report_figures
         figs = report_figures(runs, window.skip_for)
+        if sens:
+            from ..analysis.sensitivity import sensitivity_figure
+            figs.append(Figure("sensitivity.png", "Sensitivity: RMS over frequency and amplitude",
+                               "RMS tracking error of each controller (its own spec's gains) against the "
+                               "sinusoid's frequency, one panel per amplitude; dashed: the fastest-cooling "
+                               "bound.", sensitivity_figure(sens), section="sensitivity"))
     from ..analysis.html import render_html
 
     out = Path(out_dir)
@@ -77,7 +87,10 @@ def register(app: typer.Typer) -> None:
                    f"file's metrics.step_skip_s, else {DEFAULT_WINDOW.step_skip_s:g})")] = None,
                fresh: Annotated[bool, typer.Option(
                    "--fresh", help="run every suite spec anew instead of reusing stored runs")] = False,
-               no_figures: Annotated[bool, typer.Option("--no-figures", help="tables only")] = False) -> None:
+               no_figures: Annotated[bool, typer.Option("--no-figures", help="tables only")] = False,
+               jobs: Annotated[int, typer.Option(
+                   "-j", "--jobs", min=1, help="run what the suite lacks on this many processes "
+                   "(default: the machine's cores)")] = max(1, os.cpu_count() or 1)) -> None:
         """Compare controllers as in the thesis (Table 4, Fig. 32): run what the suite lacks
         (reusing stored runs of the same spec hash and seed), then write report.md, report.html,
         metrics.csv, metrics.json and the figures into the output folder."""
@@ -92,7 +105,8 @@ def register(app: typer.Typer) -> None:
             first = Path(items[0]) if items else Path("report")
             target = Path("reports") / (first.stem if first.suffix in (".yaml", ".yml") else "report")
         rep, figs, refs = make_report(items, data, target, overrides=set_ or [], fresh=fresh, skip_s=skip,
-                                      step_skip_s=step_skip, figures=not no_figures, on_event=tell)
+                                      step_skip_s=step_skip, figures=not no_figures, on_event=tell,
+                                      jobs=jobs)
         n_ran = sum(r.source == "ran" for r in refs)
         plural = (lambda n, w: f"{n} {w}{'' if n == 1 else 's'}")
         typer.echo(f"report   {target}  ({plural(len(refs), 'run')}, {n_ran} new; {plural(len(figs), 'figure')})")

@@ -29,7 +29,7 @@ from smaexp.plants.thermal import WireParams
 from smaexp.plants.transformation import GRAVITY_M_S2, StrokeParams, displacement_coefficients
 from smaexp.protocols import Channel
 
-__all__ = ["WireTruth", "OracleInverseController"]
+__all__ = ["WireTruth", "OracleInverseController", "FastestCoolingBound"]
 
 
 def _params(cls, value):
@@ -62,6 +62,10 @@ class WireTruth:
         self._sp = _params(StrokeParams, plant.stroke)
         self._mass = None
         self._coefficients()
+        from smaexp.plants.sensors import THERMOCOUPLE, SensorParams
+
+        self._tcp = _params(SensorParams, plant.thermocouple if plant.thermocouple is not None
+                            else THERMOCOUPLE)
 
     def _coefficients(self) -> tuple[float, float]:
         m = self.plant.mass_g
@@ -82,6 +86,15 @@ class WireTruth:
         d0, d1 = self._coefficients()
         return d0 + d1 * self.hysteresis.probe(temperature_c)
 
+    def reading_for(self, temperature_c: float) -> float:
+        """What the wire's thermocouple reads, settled, with the wire held at ``temperature_c``
+        (:meth:`~smaexp.plants.sensors.SensorParams.steady_state` about the present ambient):
+        the command in the units the inner loop regulates. The identity for the default sensor."""
+        p = self._tcp
+        if p.coupling == 1.0 and p.gain_error == 0.0 and p.offset == 0.0:
+            return temperature_c
+        return p.steady_state(temperature_c, self.plant.ambient_c)
+
     def temperature_for(self, displacement_mm: float) -> float:
         """Temperature (deg C) at which a monotone move from the present state first gives
         ``displacement_mm`` (beyond the stroke: where the stroke ends)."""
@@ -90,8 +103,10 @@ class WireTruth:
 
 
 class OracleInverseController:
-    """Perfect-inverse controller (simulation only): ``T_cmd = H_true^-1(r | present state)``
-    (see the module docstring), clipped to ``[ambient_c, max_temperature_cmd_c]``, then the
+    """Perfect-inverse controller (simulation only): ``T_cmd = S(H_true^-1(r | present state))``
+    (see the module docstring; ``S`` the thermocouple's settled reading of a wire temperature,
+    :meth:`WireTruth.reading_for`, so that the command is in the units of the temperature the
+    inner loop regulates, as an inverse model's is), clipped to ``[ambient_c, max_temperature_cmd_c]``, then the
     inner :class:`~smaexp.control.pid.TemperaturePID` on the *measured* temperature.
 
     Channels: ``temperature_cmd`` (deg C) and the inner loop's ``temp_pid_p/_i/_d``. A
@@ -130,7 +145,7 @@ class OracleInverseController:
         if self.truth.plant.broken:
             tc = self._lo
         elif reference - reference == 0.0:
-            tc = self.truth.temperature_for(reference)
+            tc = self.truth.reading_for(self.truth.temperature_for(reference))
         else:
             tc = self._tc
         tc = self._lo if tc < self._lo else (self._hi if tc > self._hi else tc)
@@ -139,3 +154,36 @@ class OracleInverseController:
         pid = self.temp_pid.pid
         kp_, ki_, kd_ = self._pk
         return {"voltage": v, "temperature_cmd": tc, kp_: pid.p, ki_: pid.i, kd_: pid.d}
+
+
+class FastestCoolingBound:
+    """The fastest-cooling reference (simulation only): full drive while the wire's *true*
+    displacement is below the reference, 0 V while it is above: the fastest heating and the
+    fastest (passive) cooling toward the reference at every instant, with perfect knowledge of
+    the wire. Its tracking error is what the wire's own speed leaves: on the way down the
+    wire must cool through its hysteresis gap at 0 V, which no controller can do faster
+    (thesis Ch. VI-B: "the cooling time is around over 4 seconds"). It is the report's
+    sensitivity bound; not a strict lower bound of the RMS (a controller that starts cooling
+    before the reference turns trades error before the turn for less after it), but a
+    controller whose error is near it is limited by the wire, not by itself.
+
+    Reads the plant's ``displacement_true`` channel (the simulated wire's). Channel:
+    ``bound_above`` (1 while the wire is above the reference, 0 V).
+    """
+
+    kind = "bound"
+
+    def __init__(self, *, v_max: float = 7.0):
+        if not (math.isfinite(v_max) and v_max > 0):
+            raise SpecError(f"need a finite v_max > 0, got {v_max!r}", key="v_max")
+        self.v_max = float(v_max)
+        self.channels = (Channel("bound_above", "1", "state",
+                                 "1 while the wire's true displacement is above the reference (0 V)"),)
+
+    def reset(self) -> None:
+        """Stateless."""
+
+    def step(self, t: float, reference: float, meas: Mapping[str, float], dt: float) -> dict[str, float]:
+        d = meas["displacement_true"]
+        above = not (d < reference)  # a NaN reference or reading: 0 V
+        return {"voltage": 0.0 if above else self.v_max, "bound_above": 1.0 if above else 0.0}

@@ -10,7 +10,7 @@ from ..control import pid
 from .base import Section, param
 from .controller_duty import OpenLoopDutyCtrl
 from .controller_inverse import (IdentifyGloMapCtrl, IdentifyKPCtrl, InverseGloMapCtrl, InverseKPCtrl,
-                                 OracleCtrl)
+                                 OracleCtrl, BoundCtrl)
 from .controller_kp_pi import InverseKPPICtrl
 
 
@@ -69,5 +69,6 @@ class OpenLoopCtrl(_Ctrl):
 
 
 Controller = Annotated[Union[DisplacementPIDCtrl, TemperaturePIDCtrl, OpenLoopCtrl, InverseKPCtrl, InverseGloMapCtrl,
-                             IdentifyKPCtrl, IdentifyGloMapCtrl, OpenLoopDutyCtrl, OracleCtrl, InverseKPPICtrl],
+                             IdentifyKPCtrl, IdentifyGloMapCtrl, OpenLoopDutyCtrl, OracleCtrl, InverseKPPICtrl,
+                             BoundCtrl],
                        Field(discriminator="kind")]

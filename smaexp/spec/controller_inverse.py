@@ -28,7 +28,7 @@ from typing import ClassVar, Literal, Optional
 from pydantic import Field, model_validator
 
 from ..control import inverse
-from ..control.oracle import OracleInverseController, WireTruth
+from ..control.oracle import FastestCoolingBound, OracleInverseController, WireTruth
 from ..control.pid import TemperaturePID
 from ..errors import ModelFileError, SmaexpError
 from ..models.files import load_model
@@ -37,7 +37,7 @@ from ..models.kp import KPModel
 from .base import Section, param
 
 __all__ = ["TempPIDSection", "InverseKPCtrl", "InverseGloMapCtrl", "IdentifyKPCtrl",
-           "IdentifyGloMapCtrl", "OracleCtrl"]
+           "IdentifyGloMapCtrl", "OracleCtrl", "BoundCtrl"]
 
 
 class TempPIDSection(Section):
@@ -292,3 +292,24 @@ class OracleCtrl(Section):
             ambient = float(getattr(plant, "ambient_c", 20.0))
         return OracleInverseController(truth, temp_pid=self.temp_pid.make(), ambient_c=ambient,
                                        max_temperature_cmd_c=self.max_temperature_cmd_c)
+
+
+class BoundCtrl(Section):
+    """Fastest-cooling bound (simulation only, :class:`~smaexp.control.oracle.FastestCoolingBound`):
+    full drive while the wire's true displacement is below the reference, 0 V above it. The
+    report's sensitivity bound. Needs a plant with a ``displacement_true`` channel (the
+    simulated wire)."""
+    kind: Literal["bound_fastest_cooling"]
+    tracks: ClassVar[str] = "displacement"
+    reference_unit: ClassVar[str] = "mm"
+
+    v_max: float = param(7.0, gt=0, unit="V", description="the drive while the wire is below the reference")
+
+    def make(self):
+        return FastestCoolingBound(v_max=self.v_max)
+
+    def make_for(self, *, plant, loaded, path: tuple = ("controller",)):
+        if "displacement_true" not in [c.name for c in plant.channels]:
+            raise loaded.error("bound_fastest_cooling is simulation only: it reads the plant's "
+                               "displacement_true channel, which this plant has not", path + ("kind",))
+        return self.make()

@@ -1,0 +1,149 @@
+"""Which runs a report reads: stored runs reused by spec hash and seed, the missing ones run
+(one at a time, or on a local process pool with ``jobs`` > 1), run ids given by name.
+
+``resolve_runs`` turns command-line items into :class:`~smaexp.analysis.suite.RunRef` s;
+``find_matching_run`` is the reuse rule (also the sweep's).
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable, Mapping, Sequence
+
+from ..errors import DataFileError, UsageError
+from .suite import RunRef, Suite, SuiteEntry, load_suite
+
+__all__ = ["find_matching_run", "resolve_runs"]
+
+
+def find_matching_run(data_root: str | os.PathLike, spec_hash: str, seed: int,
+                      catalog: Sequence[Mapping[str, Any]] | None = None) -> Path | None:
+    """The latest completed run with this seed and spec hash (:func:`smaexp.run.provenance.spec_hash`:
+    the resolved spec and the contents of the files it names). ``catalog``: the runs'
+    metas (:func:`smaexp.run.store.list_runs`, oldest first) if already read."""
+    from ..run import store
+
+    best = None
+    for meta in (store.list_runs(data_root) if catalog is None else catalog):
+        if meta.get("status") != "completed" or meta.get("seed") != seed:
+            continue
+        d = Path(meta["path"])
+        if meta.get("spec_hash") == spec_hash and (d / store.SIGNALS).exists():
+            best = d  # list_runs is oldest first: keep the latest
+    return best
+
+
+def resolve_runs(items: Sequence[str], data_root: str | os.PathLike, *, overrides: Sequence[str] = (),
+                 fresh: bool = False, on_event: Callable[[str, str, str], None] | None = None,
+                 jobs: int = 1) -> tuple[list[RunRef], Suite | None]:
+    """Turn command-line items (suite files, spec files, run ids) into runs, running what is missing.
+
+    A ``.yaml``/``.yml`` item that exists is a suite (or a spec); anything else is a run id
+    (see :func:`smaexp.run.store.find_run`). A suite's sensitivity map (``sensitivity:``) adds
+    its runs after the suite's own (``RunRef.group == "sensitivity"``). ``overrides``
+    (``key=value``) apply to every spec of a suite after the entry's own. ``on_event(kind,
+    name, run_id)`` is told of each run as it is ``reused``, ``running`` (before it starts),
+    ``ran`` or ``given``. ``fresh=True`` runs every suite spec anew (no reuse; e.g. after the
+    plant's code changed, which the spec hash does not capture). ``jobs`` > 1 runs what is
+    missing on that many processes (:class:`smaexp.sweep.pool.LocalPool`, as ``smaexp sweep
+    -j``). Returns the runs, in the suite's order, and the first suite (whose metrics window
+    the report uses), or None.
+    """
+    from ..run import provenance, store
+    from ..spec import load_spec
+
+    refs: list[RunRef | None] = []
+    todo: list[tuple[int, SuiteEntry, Any]] = []   # (index in refs, entry, loaded spec)
+    first_suite: Suite | None = None
+    tell = on_event or (lambda *a: None)
+    catalog = None if fresh else store.list_runs(data_root)  # read once
+    for item in items:
+        p = Path(item)
+        if p.suffix.lower() in (".yaml", ".yml") and p.exists():
+            suite = load_suite(p)
+            first_suite = first_suite or suite
+            entries = list(suite.entries) + (list(suite.sensitivity.entries) if suite.sensitivity else [])
+            for entry in entries:
+                loaded = load_spec(entry.spec, list(entry.overrides) + list(overrides))
+                found = None if fresh else find_matching_run(
+                    data_root, provenance.spec_hash(loaded), loaded.spec.seed, catalog)
+                if found is not None:
+                    refs.append(_ref(found.name, found, "reused", entry))
+                    tell("reused", loaded.spec.name, found.name)
+                else:
+                    todo.append((len(refs), entry, loaded))
+                    refs.append(None)
+        elif p.suffix.lower() in (".yaml", ".yml") and not (p.is_dir() and (p / store.META).exists()):
+            raise UsageError(f"suite or spec file not found: {item}")
+        else:
+            d = store.find_run(data_root, item)
+            refs.append(RunRef(d.name, d, "given"))
+            tell("given", item, d.name)
+    if not refs:
+        raise UsageError("nothing to report: give a suite file, spec files or run ids")
+    for i, entry, out_dir in _run_missing(todo, data_root, jobs, tell):
+        refs[i] = _ref(out_dir.name, out_dir, "ran", entry)
+    return [r for r in refs if r is not None], first_suite
+
+
+def _ref(run_id: str, run_dir: Path, source: str, entry: SuiteEntry) -> RunRef:
+    cell = None if entry.cell is None else {"frequency_hz": entry.cell[0], "amplitude_mm": entry.cell[1]}
+    return RunRef(run_id, run_dir, source, entry.label, group=entry.group, cell=cell)
+
+
+def _failed(entry: SuiteEntry, run_id: Any, status: Any, reason: Any, run_dir) -> DataFileError:
+    return DataFileError(f"run {run_id} of {entry.spec} ended {status} ({reason}); the report needs "
+                         f"completed runs", file=str(run_dir or entry.spec))
+
+
+def _run_missing(todo, data_root, jobs: int, tell):
+    """Run the missing entries: ``(index, entry, run folder)`` for each, in ``todo``'s order.
+    Any run that does not complete stops the report with its reason (after the others)."""
+    from ..run import store
+    from ..run.session import execute
+
+    if not todo:
+        return []
+    if jobs <= 1 or len(todo) == 1:
+        out = []
+        for i, entry, loaded in todo:
+            tell("running", loaded.spec.name, "")
+            res = execute(loaded, data_root)
+            if res.meta.get("status") != "completed":
+                raise _failed(entry, res.run_id, res.meta.get("status"), res.meta.get("reason"), res.run_dir)
+            tell("ran", loaded.spec.name, res.run_id)
+            out.append((i, entry, res.run_dir))
+        return out
+    from ..run.runner import StopFlag, interrupts
+    from ..sweep.pool import LocalPool
+
+    @dataclass
+    class _Task:
+        index: int
+        loaded: Any
+
+    tasks = [_Task(k, loaded) for k, (_, _, loaded) in enumerate(todo)]
+    rows: dict[int, dict] = {}
+
+    def on_start(k: int) -> None:
+        tell("running", todo[k][2].spec.name, "")
+
+    def on_result(k: int, row: dict) -> None:
+        rows[k] = row
+        if row.get("status") == "completed":
+            tell("ran", todo[k][2].spec.name, str(row.get("run_id")))
+
+    flag = StopFlag()
+    store.prepare_data_root(data_root)
+    with interrupts(flag):
+        LocalPool(jobs=jobs, data_root=str(data_root), skip_s=None).run(tasks, on_start, on_result, flag)
+    out = []
+    for k, (i, entry, _) in enumerate(todo):
+        row = rows.get(k) or {}
+        run_dir = store.runs_dir(data_root) / str(row["run_id"]) if row.get("run_id") else None
+        if row.get("status") != "completed" or run_dir is None:
+            raise _failed(entry, row.get("run_id"), row.get("status"), row.get("reason"), run_dir)
+        out.append((i, entry, run_dir))
+    return out
