@@ -1,5 +1,7 @@
 # The thesis comparison (Ch. VI-B, Table 4 and Fig. 32) and identification reproductions
-# (Ch. IV-E, V-F, VI-A), read by `smaexp report experiments/thesis/suite.yaml`.
+# (Ch. IV-E, V-F, VI-A) on the simulated Flexinol wire (the second rig; the thesis rig is
+# experiments/thesis-rig/suite.yaml), with KP + PI (ours) and the perfect inverse (the error
+# budget's floor), read by `smaexp report experiments/thesis/suite.yaml`.
 # Format: smaexp/analysis/report.py (name, description, metrics window, runs with spec, set,
 # label); the report groups runs by test (sine reference -> Table 4 "sinusoid", staircase ->
 # "step", identify_* controllers -> "identification") and by label, and prints the thesis's
@@ -7,7 +9,7 @@
 # seed and duration. fixed_kp.yaml and fixed_glomap.yaml need the model files that
 # `benchmarks/tune_suite.py identify` writes into models/ (committed).
 name: thesis
-description: PI vs adaptive inverse KP vs adaptive inverse GLO-MAP on the simulated thesis rig (Ch. VI-B), and the identification runs (Ch. IV-E, V-F, VI-A)
+description: PI vs adaptive inverse KP vs adaptive inverse GLO-MAP vs KP + PI on the simulated Flexinol wire (Ch. VI-B), and the identification runs (Ch. IV-E, V-F, VI-A)
 metrics:
   skip_s: 10.0        # the tuning's score: RMS error after the first 10 s (the settling window)
   step_skip_s: 10.0
@@ -16,10 +18,14 @@ runs:
   - {spec: sine_kp.yaml, label: KP model}
   - {spec: sine_glomap.yaml, label: O.P. network}
   - {spec: sine_glomap.yaml, label: O.P. network adapting (gain 10 I), set: [controller.gain=10.0]}
+  - {spec: sine_kp_pi.yaml, label: KP + PI}
+  - {spec: sine_oracle.yaml, label: perfect inverse}
   - {spec: step_pi.yaml, label: PI}
   - {spec: step_kp.yaml, label: KP model}
   - {spec: step_glomap.yaml, label: O.P. network}
   - {spec: step_glomap.yaml, label: O.P. network adapting (gain 10 I), set: [controller.gain=10.0]}
+  - {spec: step_kp_pi.yaml, label: KP + PI}
+  - {spec: step_oracle.yaml, label: perfect inverse}
   - {spec: ident_kp.yaml, label: KP identification (VI-A)}
   - {spec: fixed_kp.yaml, label: KP fixed after 123 s (VI-A)}
   - {spec: ident_kp_eq29.yaml, label: KP identification (eq. 29 bounds)}
