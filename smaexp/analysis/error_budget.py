@@ -130,18 +130,18 @@ def error_budget_arrays(plant, *, t, reference, displacement, displacement_true,
     truth = WireTruth(plant)
     Tc, Tm = _wire_scale(plant, Tc), _wire_scale(plant, Tm)
     h = plant.hysteresis
-    pc = np.empty(n)
-    pm = np.empty(n)
-    xi = np.empty(n)
     probe = h.probe
     update = h.update
     d0, d1 = truth._coefficients()
+    pc_, pm_, xi_ = [0.0] * n, [0.0] * n, [0.0] * n   # plain floats: the loop is per sample
+    T_, Tc_, Tm_ = T.tolist(), Tc.tolist(), Tm.tolist()
     for k in range(n):
         if k:
-            update(T[k])
-        xi[k] = h.xi
-        pc[k] = d0 + d1 * probe(Tc[k])
-        pm[k] = d0 + d1 * probe(Tm[k])
+            update(T_[k])
+        xi_[k] = h.xi
+        pc_[k] = d0 + d1 * probe(Tc_[k])
+        pm_[k] = d0 + d1 * probe(Tm_[k])
+    pc, pm, xi = np.array(pc_), np.array(pm_), np.array(xi_)
     if martensite_fraction is not None:
         mf = np.asarray(martensite_fraction, dtype=np.float64)
         bad = np.flatnonzero(np.abs(mf - xi) > 1e-9)

@@ -30,7 +30,7 @@ __all__ = ["Figure", "MAX_POINTS", "tracking", "tracking_error", "temperature", 
            "identification_error", "identified_models", "kp_weights", "glomap_coefficients",
            "report_figures"]
 
-MAX_POINTS = 4000
+MAX_POINTS = 2000   # a line of a panel about 1000 px wide: 2 points a pixel
 DPI = 90
 
 
@@ -85,7 +85,7 @@ def tracking(runs: Sequence[RunData]) -> bytes:
             ax.plot(s["t"][k], s[r.tracks][k], "C0", lw=1.0, label=r.tracks)
         ax.set_ylabel(f"{r.tracks} ({r.tracked_unit})")
         ax.set_title(_title(r), fontsize=9)
-        ax.legend(loc="best", fontsize=8)
+        ax.legend(loc="upper left", fontsize=8)
         ax.grid(alpha=0.3)
     axes[-1].set_xlabel("time (s)")
     fig.tight_layout()
@@ -256,7 +256,7 @@ def glomap_coefficients(t: np.ndarray, coef: np.ndarray, names: Sequence[str],
     ax.set_ylabel("coefficient")
     ax.set_title(title, fontsize=10)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=7, ncol=4, loc="best")
+    ax.legend(fontsize=7, ncol=4, loc="upper left")
     fig.tight_layout()
     return _png(fig)
 
