@@ -20,7 +20,7 @@ at a time (:func:`cell_scores`): the RMS and maximum tracking error after the su
 the share of that time at 0 V (the cooling-limited share: the drive can do no more), and how
 far the wire moves (the 5-95 % range of the displacement over that of the reference; below
 0.5 the controller stalls) and where (the mean displacement minus the mean reference, in
-reference amplitudes; above 1 it has run away).
+reference amplitudes; above 1 it has run away, below -1 it stays low).
 """
 
 from __future__ import annotations
@@ -185,8 +185,10 @@ def _flags(s: Mapping[str, Any]) -> list[str]:
     out = []
     if s["moves"] == s["moves"] and s["moves"] < STALL_BELOW:
         out.append(f"stalls (moves {100 * s['moves']:.0f} %)")
-    if s["offset"] == s["offset"] and abs(s["offset"]) > RUNAWAY_ABOVE:
-        out.append(f"runs away ({s['offset']:+.1f} amplitudes)")
+    if s["offset"] == s["offset"] and s["offset"] > RUNAWAY_ABOVE:
+        out.append(f"runs away (mean {s['offset']:+.1f} amplitudes off)")
+    elif s["offset"] == s["offset"] and s["offset"] < -RUNAWAY_ABOVE:
+        out.append(f"stays low (mean {s['offset']:+.1f} amplitudes off)")
     return out
 
 
@@ -244,7 +246,8 @@ def sensitivity_table(ctx) -> list:
             + (f"{bound}: full drive below the reference and 0 V above it, fed the wire's true "
                "displacement: what the wire's own heating and passive cooling allow. " if bound else "")
             + f"stalls: the wire moves less than {100 * STALL_BELOW:.0f} % of the reference's 5-95 % range; "
-            f"runs away: its mean is more than {RUNAWAY_ABOVE:g} reference amplitude off. "
+            f"runs away / stays low: its mean is more than {RUNAWAY_ABOVE:g} reference amplitude above / "
+            "below the reference's. "
             "analysis.sensitivity; the runs are in the store (metrics.json rows with test 'sensitivity').")
     return [Table("sensitivity", "Sensitivity: the sinusoid over frequency and amplitude", header, rows, note)]
 
