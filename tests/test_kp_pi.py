@@ -1,7 +1,9 @@
 """KP + PI (smaexp.control.kp_pi, smaexp.control.gap): the 2-DOF controller and its spec.
 
 Oracles: the heat balance inverted by hand (eq. (33): the simulated wire outside its
-transformation range settles exactly where the feed-forward aims), invariants of the drive
+transformation range settles exactly where the feed-forward aims), the PI position controller
+(without feed-forward the drive is its drive, sample for sample), the fade's hand-computed
+weights, the anti-windup's hold at the feed-forward's headroom, invariants of the drive
 (finite, inside its range), the gap supervisor staying out of a staircase (no preview of a
 jump) and its anticipation shortening the stall at a sinusoid's crest on the simulated wire.
 """

@@ -10,7 +10,7 @@ from pydantic import Field
 
 from ..control import kp_pi
 from ..control.pid import PID
-from .base import Section
+from .base import Section, param
 from .controller_inverse import _KPFields
 
 __all__ = ["PositionPIDSection", "HeatBalanceSection", "InverseKPPICtrl"]
@@ -18,10 +18,13 @@ __all__ = ["PositionPIDSection", "HeatBalanceSection", "InverseKPPICtrl"]
 
 class PositionPIDSection(Section):
     """The position loop on e = r - d (mm): deg C per mm (cascade) or V per mm (direct)."""
-    kp: float = Field(description="per mm")
-    ki: float = Field(0.0, description="per (mm s)")
-    kd: float = Field(0.0, description="s per mm, on the measurement")
-    derivative_tau: float = Field(0.0, ge=0, description="derivative filter time constant (s)")
+    kp: float = param(unit="V/mm or degC/mm", description="proportional gain (direct: V per "
+                      "mm; cascade: deg C per mm)")
+    ki: float = param(0.0, unit="V/(mm s) or degC/(mm s)", description="integral gain")
+    kd: float = param(0.0, unit="V s/mm or degC s/mm", description="derivative gain, on the "
+                      "measurement")
+    derivative_tau: float = param(0.0, ge=0, unit="s",
+                                  description="derivative filter time constant")
 
     def make(self) -> PID:
         return PID(kp=self.kp, ki=self.ki, kd=self.kd, derivative_tau=self.derivative_tau)
@@ -33,7 +36,7 @@ class HeatBalanceSection(Section):
     geometry and Dynalloy's 6450 kg/m^3 and 837 J/(kg K); tau from a cooling step test on the
     rig (``benchmarks/tune_kp_pi.py cooling``)."""
     resistance_ohm: float = Field(0.33 * 12.0, gt=0, description="ohm (Table 1)")
-    heat_capacity_j_k: float = Field(0.1203, gt=0, description="m c, J/K (datasheet)")
+    heat_capacity_j_k: float = param(0.1203, gt=0, unit="J/K", description="m c (datasheet)")
     tau_s: float = Field(5.46, gt=0, description="cooling time constant, s (step test)")
     lead_s: float = Field(0.0, ge=0, description="weight of dT_ff/dt (s); 0 = steady state")
     ambient_c: Optional[float] = Field(None, description="room temperature (deg C); None = "
@@ -50,15 +53,15 @@ class InverseKPPICtrl(_KPFields):
     heat_balance: Optional[HeatBalanceSection] = Field(
         default_factory=HeatBalanceSection, description="feed-forward drive (eq. 33); null = "
                                                          "none (cascade only)")
-    v_min: float = Field(0.0, ge=0, description="drive range of the direct variant (V)")
-    v_max: float = Field(7.0, gt=0, description="V")
+    v_min: float = param(0.0, ge=0, unit="V", description="lowest drive of the direct variant")
+    v_max: float = param(7.0, gt=0, unit="V", description="highest drive of the direct variant")
     rate_tau_s: float = Field(0.2, gt=0, description="filter of dT_ff/dt (s)")
     anticipate: bool = Field(False, description="cross the hysteresis gap before the "
                                                 "reference's predicted turn (direct variant)")
-    anticipation_scale: float = Field(1.0, ge=0, description="start the crossing when the turn "
+    anticipation_scale: float = param(1.0, ge=0, unit="1", description="start the crossing when the turn "
                                       "is predicted within scale x half the crossing time")
 
-    ff_gain: float = Field(1.0, ge=0, description="scale of the heat-balance drive (direct "
+    ff_gain: float = param(1.0, ge=0, unit="1", description="scale of the heat-balance drive (direct "
                            "variant); 0 = the position PID alone")
     ff_fade_mm: float = Field(0.0, ge=0, description="the feed-forward drive fades out "
                               "linearly as |r - d| grows to this (mm, direct); 0 = no fade")
