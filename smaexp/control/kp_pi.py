@@ -124,7 +124,8 @@ class InverseKPPIController(InverseKPController):
     _extra_channels = (
         Channel("temperature_ff", "degC", "internal",
                 "feed-forward temperature of the inverse model, H^-1(r | wire), clipped"),
-        Channel("voltage_ff", "V", "internal", "heat-balance feed-forward drive, eq. (33)"),
+        Channel("voltage_ff", "V", "internal",
+                "heat-balance feed-forward drive, eq. (33), as applied (ff_gain, fade)"),
     )
 
     def __init__(self, model, *, variant: str = "direct", position_pid: PID | None = None,
