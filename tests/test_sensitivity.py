@@ -45,7 +45,7 @@ def test_cells_expand_into_runs_of_each_label(tmp_path):
     # 1 s skipped + 3 periods of 2 s = 7 s, longer than the spec's 3 s; at 2 Hz the spec's 3 s stand
     assert "duration=7" in slow.overrides and "reference.amplitude=4" in slow.overrides
     assert "duration=3" in next(e for e in pi if e.cell == (2.0, 1.0)).overrides
-    assert {e.label for e in sens.entries if e.group == "sensitivity-bound"} == {"fastest-cooling bound"}
+    assert {e.label for e in sens.entries if e.group == "sensitivity-bound"} == {"fastest-cooling bang-bang"}
 
 
 @pytest.mark.parametrize("text, key", [
@@ -74,8 +74,8 @@ def test_report_runs_the_map_on_two_processes_and_scores_it_from_the_files(tmp_p
         e = (df["reference"] - df["displacement"])[m].to_numpy()
         assert r["value"] == pytest.approx(math.sqrt(np.mean(e * e)), rel=1e-12)
     md = (out / "report.md").read_text()
-    assert "## Sensitivity" in md and "fastest-cooling bound" in md
-    assert sorted(c for c, _ in rms) == ["PI", "PI", "fastest-cooling bound", "fastest-cooling bound"]
+    assert "## Sensitivity" in md and "fastest-cooling bang-bang" in md
+    assert sorted(c for c, _ in rms) == ["PI", "PI", "fastest-cooling bang-bang", "fastest-cooling bang-bang"]
 
 
 def test_stall_and_runaway_scores_by_hand(tmp_path):

@@ -14,7 +14,9 @@
 #   KP + PI             ours: the inverse KP model as feed-forward plus a position PI (tuned)
 #   perfect inverse     simulation only: the wire's true inverse through the same inner loop
 #                       (the error budget's floor)
-#   fastest-cooling bound  simulation only: full drive below the reference, 0 V above it
+#   fastest-cooling bang-bang  simulation only: full drive below the reference, 0 V above it,
+#                       from the wire's true displacement (the fastest-cooling bound of issue 9:
+#                       a bound for controllers that do not anticipate the reference's turns)
 # plus the identification runs (Ch. VI-A, V-F) shown beside Table 3, and a sensitivity map of
 # the sinusoid over frequency and amplitude (the thesis gives neither).
 name: thesis-rig
@@ -29,14 +31,14 @@ runs:
   - {spec: sine_kp_pi.yaml, label: KP + PI}
   - {spec: sine_kp_thesis.yaml, label: KP model (Fig. 20 literally), set: [controller.command_history=reference]}
   - {spec: sine_oracle.yaml, label: perfect inverse}
-  - {spec: sine_bound.yaml, label: fastest-cooling bound}
+  - {spec: sine_bound.yaml, label: fastest-cooling bang-bang}
   - {spec: step_pi.yaml, label: PI}
   - {spec: step_kp_thesis.yaml, label: KP model}
   - {spec: step_glomap_thesis.yaml, label: O.P. network}
   - {spec: step_kp_pi.yaml, label: KP + PI}
   - {spec: step_kp_thesis.yaml, label: KP model (Fig. 20 literally), set: [controller.command_history=reference]}
   - {spec: step_oracle.yaml, label: perfect inverse}
-  - {spec: step_bound.yaml, label: fastest-cooling bound}
+  - {spec: step_bound.yaml, label: fastest-cooling bang-bang}
   - {spec: ident_kp.yaml, label: KP identification (VI-A)}
   - {spec: fixed_kp.yaml, label: KP fixed after 123 s (VI-A)}
   - {spec: ident_glomap.yaml, label: O.P. identification (V-F)}

@@ -1,5 +1,5 @@
 """The sensitivity map of a suite (issue 9.6): the sinusoid test over a grid of frequency and
-amplitude, each controller with the gains of its own spec, beside a fastest-cooling bound.
+amplitude, each controller with the gains of its own spec, beside a fastest-cooling bound (a truth-fed bang-bang).
 
 The thesis gives no amplitude or frequency for its sinusoid (Ch. VI-B), so Table 4's ranking
 (KP model < PI < O.P. network, RMS) is read here over a map: where, if anywhere, does it hold?
@@ -39,7 +39,7 @@ __all__ = ["Sensitivity", "parse_sensitivity", "cell_scores", "sensitivity_score
 
 #: Table 4's RMS order (thesis Ch. VI-B): KP model 0.0248 < PI 0.027 < O.P. network 0.0287 cm
 THESIS_ORDER = ("KP model", "PI", "O.P. network")
-BOUND_LABEL = "fastest-cooling bound"
+BOUND_LABEL = "fastest-cooling bang-bang"
 STALL_BELOW = 0.5     # the wire moves less than half the reference's range: it stalls
 RUNAWAY_ABOVE = 1.0   # its mean is more than one reference amplitude off: it has run away
 
@@ -244,7 +244,9 @@ def sensitivity_table(ctx) -> list:
             "two periods long. Thesis order: Table 4's KP model < PI < O.P. network. "
             + (f"It holds at: {', '.join(holds)}. " if holds else "It holds in no cell. ")
             + (f"{bound}: full drive below the reference and 0 V above it, fed the wire's true "
-               "displacement: what the wire's own heating and passive cooling allow. " if bound else "")
+               "displacement: what the wire's own heating and passive cooling allow a controller "
+               "that does not anticipate the reference (one that starts cooling before a turn, as "
+               "KP + PI's gap supervisor does, can do better). " if bound else "")
             + f"stalls: the wire moves less than {100 * STALL_BELOW:.0f} % of the reference's 5-95 % range; "
             f"runs away / stays low: its mean is more than {RUNAWAY_ABOVE:g} reference amplitude above / "
             "below the reference's. "
