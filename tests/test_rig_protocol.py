@@ -66,10 +66,15 @@ def test_every_burst_of_up_to_8_bits_is_detected():
                 assert _detected(_flip(line, bits)), (start, length, inner)
 
 
+BODY_BITS = 8 * SAMPLE.index(b"*")
+
+
 @settings(max_examples=100)
-@given(st.sets(st.integers(0, 8 * (len(SAMPLE) - 1) - 1), min_size=3, max_size=3))
-def test_every_three_bit_error_is_detected(bits):
-    # the polynomial has the factor x + 1: any odd number of flipped bits changes the CRC
+@given(st.sets(st.integers(0, BODY_BITS - 1), min_size=3, max_size=3))
+def test_every_three_bit_error_in_the_body_is_detected(bits):
+    # the polynomial has the factor x + 1: any odd number of flipped bits of the body changes
+    # the CRC. (Not when flips also hit the hex digits: one flip there can change two bits of
+    # the checksum's value, 'E' -> 'D'; hypothesis found {19, 153, 311} on the old, wider range.)
     assert _detected(_flip(SAMPLE, sorted(bits)))
 
 
