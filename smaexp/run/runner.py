@@ -162,13 +162,16 @@ def run_loop(*, reference, dt: float, plant: Plant, controller: Controller,
     whatever the outcome.
 
     ``executor`` takes the steps (:mod:`smaexp.run.steps`; default
-    :class:`~smaexp.run.steps.PythonSteps` over ``plant``, ``controller``, ``safety``, ``pacer``).
+    :class:`~smaexp.run.steps.PythonSteps` over ``plant``, ``controller``, ``safety``, ``pacer``;
+    :func:`smaexp.run.compiled.choose` picks the compiled one where it covers the run).
     """
     refs = as_reference(reference, dt, n_steps)
     n = refs.n
     stop = stop or StopFlag()
     ex = executor if executor is not None else PythonSteps(plant, controller, safety, stop, dt, pacer)
-    chunk = 1 if pacer is not None else 64  # live: blocks go out by wall time at every step
+    # steps per executor call: live, blocks go out by wall time at every step; paced, every 64
+    # steps; else as many as the executor likes (a compiled one: the whole block)
+    chunk = 1 if pacer is not None else (64 if pace is not None else getattr(ex, "chunk", 64))
 
     status, reason, interrupt = "completed", None, None
     block = max(1, int(block_rows))

@@ -96,6 +96,7 @@ def _execute(loaded, data_root, rerun, on_block, built, flag: StopFlag) -> RunOu
     run_dir = None
     try:
         built = built or build(loaded)
+        _check_executor(loaded, built)
         store.prepare_data_root(data_root)
         if flag.signal is not None:
             raise KeyboardInterrupt(flag.signal)
@@ -171,13 +172,17 @@ def _execute(loaded, data_root, rerun, on_block, built, flag: StopFlag) -> RunOu
 
     result: LoopResult | None = None
     pacer = pacer_for(built.plant, spec.dt)  # real-time plants: absolute deadlines, lateness
+    executor, meta["executor"], why = _executor(built, spec, flag, pacer)
+    if why is not None:
+        meta["executor_reason"] = why
     offload = OffloadedSink(parquet) if pacer is not None else None  # and no fsync in the loop
     try:
         result = run_loop(reference=built.reference, n_steps=spec.n_steps, dt=spec.dt,
                           plant=built.plant, controller=built.controller, safety=built.safety,
                           sinks=sinks if offload is None else [offload, *sinks[1:]],
                           seed=spec.seed, stop=flag, on_block=block_done,
-                          pace=spec.outputs.pace if pacer is None else None, pacer=pacer)
+                          pace=spec.outputs.pace if pacer is None else None, pacer=pacer,
+                          executor=executor)
         if offload is not None:
             result = offload.finish(result)
         meta.update(_plant_metadata(built.plant))
@@ -252,6 +257,24 @@ def _close(run_dir: Path, meta: dict, built: Built, sinks: list, result: LoopRes
     meta["metrics"] = tracking_metrics(run_dir, meta, built.reference_unit,
                                        adapting=getattr(built.controller, "adapt", None))
     store.write_meta(run_dir, meta)
+
+
+def _check_executor(loaded: LoadedSpec, built: Built) -> None:
+    """``outputs.executor: compiled`` (or ``SMAEXP_EXECUTOR=compiled``) on a run the compiled
+    loop does not cover: an error naming the key, before the run folder exists."""
+    from .compiled import unsupported, wanted
+    if wanted(loaded.spec.outputs.executor) == "compiled":
+        why = unsupported(built.plant, built.controller, built.safety)
+        if why is not None:
+            raise loaded.error(f"the compiled executor cannot run this: {why}", ("outputs", "executor"))
+
+
+def _executor(built: Built, spec, flag: StopFlag, pacer):
+    """Who takes the steps (:func:`smaexp.run.compiled.choose`): (executor, name, reason for
+    Python or None)."""
+    from .compiled import choose
+    return choose(built.plant, built.controller, built.safety, flag, spec.dt, pacer=pacer,
+                  want=spec.outputs.executor)
 
 
 def _plant_metadata(plant) -> dict[str, Any]:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from typing import Literal
 
 from pydantic import Field, field_validator, model_validator
 
@@ -50,6 +51,9 @@ class OutputsSection(Section):
     pace: float | None = param(None, gt=0, unit="1", description="simulated s per wall s (1 = real time); "
                                "null = as fast as possible")
     weights_every_s: float = Field(0.1, gt=0, description="simulated seconds between stored model weights")
+    executor: Literal["auto", "python", "compiled"] = Field(
+        "auto", description="who takes the steps: auto = the compiled loop where it covers the run "
+        "(smaexp.run.compiled), else Python; python = always Python; compiled = compiled or fail")
 
     @field_validator("rerun", mode="before")
     @classmethod

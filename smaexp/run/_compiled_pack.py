@@ -1,0 +1,162 @@
+"""The controllers' state into the compiled loop's arrays and back (:mod:`smaexp.run.compiled`).
+
+``pack_controller`` after the controller's own ``reset``; ``sync_back`` at every ``take``: the
+PID's components and memory, an inverse controller's command clip, weight-record time, rate
+filters and identification log, and the safety's counters go back to the Python objects, so
+that everything read after (or between) blocks sees what the Python loop would have left.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..control.inverse import InverseKPController
+from ..control.inverse_glomap import InverseGloMapController
+from ..control.open_loop import OpenLoopDuty
+from ..control.pid import DisplacementPID, OpenLoopVoltage
+from . import _loop_kernel as L
+
+_E1 = np.zeros(1)
+_E2 = np.zeros((1, 1))
+
+
+class WeightBuffer:
+    """The weight records of one compiled call, handed to the controller's recorder after it."""
+
+    def __init__(self, n_weights: int, every: float, dt: float):
+        self.n_weights, self.every, self.dt = n_weights, every, dt
+        self.t = np.zeros(0)
+        self.rows = np.zeros((0, n_weights))
+
+    def ensure(self, m: int) -> None:
+        cap = int(m * self.dt / self.every) + 2
+        if self.t.size < cap:
+            self.t = np.zeros(cap)
+            self.rows = np.zeros((cap, self.n_weights))
+
+    def flush(self, ctrl, wn: np.ndarray) -> None:
+        rec = ctrl._weights
+        for i in range(int(wn[0])):
+            rec.append(float(self.t[i]), self.rows[i])
+        wn[0] = 0
+
+
+def _pid_arrays(pid):
+    pp = np.array([pid.kp, pid.ki, pid.kd, pid.derivative_tau, pid._lo, pid._hi], dtype=np.float64)
+    ps = np.zeros(9)
+    ps[L.R_P], ps[L.R_I], ps[L.R_D], ps[L.R_OUT] = pid.p, pid.i, pid.d, pid.output
+    if pid._y_prev is not None:
+        ps[L.R_YPREV], ps[L.R_HASPREV] = pid._y_prev, 1.0
+    ps[L.R_GAP] = pid._gap
+    if pid._bump_to is not None:
+        ps[L.R_BUMP], ps[L.R_HASBUMP] = pid._bump_to, 1.0
+    return pp, ps
+
+
+def _net(m):
+    return [m._lo, m._inv_h, float(m._ne), 1.0 if m._thesis else 0.0]
+
+
+def pack_controller(ex, c) -> None:
+    ex.cp = np.zeros(19)
+    ex.cs = np.zeros(12)
+    ex.kp_arrays = (_E2, _E2, _E2, _E1, 1.0, _E2, _E1, _E2, _E1, _E1, _E1)
+    ex.glo_arrays = (np.zeros((3, 4)), _E2, _E2, _E2, _E1, _E1, _E1, np.zeros((0, 0)), _E1, _E1,
+                     np.zeros(4))
+    ex.lg = np.zeros((4, 2))
+    ex.lgs = np.zeros(3)
+    ex.wn = np.zeros(1, dtype=np.int64)
+    ex._w = None
+    ex._no_wt, ex._no_wrows = _E1, _E2
+    ex.pp, ex.ps = np.zeros(6), np.zeros(9)
+    if isinstance(c, OpenLoopVoltage):
+        ex.kind = L.C_OPEN_V
+        ex.cp[L.A_VLO], ex.cp[L.A_VHI] = c._lo, c._hi
+        ex.cs[L.B_V] = c._v
+        return
+    if isinstance(c, OpenLoopDuty):
+        ex.kind = L.C_OPEN_DUTY
+        ex.cp[L.A_VHI], ex.cp[L.A_VS] = c._hi, c._vs
+        ex.cs[L.B_V] = c._v
+        return
+    if not isinstance(c, (InverseKPController, InverseGloMapController)):
+        ex.kind = L.C_PID_D if isinstance(c, DisplacementPID) else L.C_PID_T
+        ex.pp, ex.ps = _pid_arrays(c.pid)
+        return
+    ex.pp, ex.ps = _pid_arrays(c.temp_pid.pid)
+    cp, cs = ex.cp, ex.cs
+    cp[L.A_ADAPT] = 1.0 if c.adapt else 0.0
+    cp[L.A_GLO], cp[L.A_GHI] = c._alo, c._ahi
+    cp[L.A_TRACK] = 1.0 if c.mode == "track" else 0.0
+    cp[L.A_TLO], cp[L.A_THI], cp[L.A_EVERY] = c._t_lo, c._t_hi, c._every
+    cs[L.B_TCL], cs[L.B_NEXTW], cs[L.B_TLAST] = c._tc_last, c._next_w, c._t_last
+    log = c._log
+    ex.lg = np.array([log._s, log._n, log._sw, log._nw], dtype=np.float64)
+    ex.lgs = np.array([log._w, log._inv_w, log.t_last], dtype=np.float64)
+    ex._w = WeightBuffer(len(c.weight_names()), c._every, ex.dt)
+    if isinstance(c, InverseKPController):
+        ex.kind = L.C_KP
+        cp[L.A_DTG] = float(ex.dt) * float(c._gamma)   # as KPMemory.adapt_step
+        cp[L.A_WIRE] = 1.0 if c._wire else 0.0
+        K = int(c.model.K)
+        ex.kp_arrays = (c.model.theta_, c._lo, c._hi, c.model.grid_, float(c._id._inv_a),
+                        c._id._kappa, c._id._state, c._cmd._kappa, c._cmd._state, np.empty(K),
+                        np.empty(K * K))
+        return
+    ex.kind = L.C_GLO
+    rm, cm = c.rate_model, c.cooling_model
+    cp[L.A_GAIN], cp[L.A_RGAIN], cp[L.A_LEAD], cp[L.A_TAU] = c._gain, c._rgain, c._lead, c._tau
+    cp[L.A_HIB] = c._half_inv_band
+    cp[L.A_RATE] = 1.0 if rm is not None else 0.0
+    cp[L.A_COOL] = 1.0 if cm is not None else 0.0
+    nets = [c.model, rm if rm is not None else c.model, cm if cm is not None else c.model]
+    if c._prev is not None:
+        cs[L.B_HASPREV] = 1.0
+        cs[L.B_PD], cs[L.B_PT], cs[L.B_PR] = c._prev
+    cs[L.B_DD], cs[L.B_DT], cs[L.B_DR], cs[L.B_WB] = c._dd, c._dT, c._dr, c._w_branch
+    size = max(2 * m.basis_.shape[0] for m in nets)
+    coefs = [c.model.coef_, rm.coef_ if rm is not None else _E1, cm.coef_ if cm is not None else _E1]
+    ex.glo_arrays = (np.array([_net(m) for m in nets], dtype=np.float64),
+                     *(np.ascontiguousarray(m.basis_, dtype=np.float64) for m in nets),
+                     *coefs, np.zeros((0, 0)), np.empty(size),
+                     np.empty(max(x.size for x in coefs)), np.zeros(4))
+
+
+def sync_back(ex) -> None:
+    """The arrays' state back into the Python controller and safety objects."""
+    c = ex.controller
+    pid = None
+    inverse = isinstance(c, (InverseKPController, InverseGloMapController))
+    if inverse:
+        pid = c.temp_pid.pid
+    elif ex.kind in (L.C_PID_D, L.C_PID_T):
+        pid = c.pid
+    if pid is not None:
+        ps = ex.ps
+        pid.p, pid.i, pid.d, pid.output = (float(ps[L.R_P]), float(ps[L.R_I]), float(ps[L.R_D]),
+                                           float(ps[L.R_OUT]))
+        pid._y_prev = float(ps[L.R_YPREV]) if ps[L.R_HASPREV] else None
+        pid._gap = float(ps[L.R_GAP])
+        pid._bump_to = float(ps[L.R_BUMP]) if ps[L.R_HASBUMP] else None
+    cs = ex.cs
+    if ex.kind in (L.C_OPEN_V, L.C_OPEN_DUTY):
+        c._v = float(cs[L.B_V])
+    if inverse:
+        c._tc_last, c._next_w, c._t_last = (float(cs[L.B_TCL]), float(cs[L.B_NEXTW]),
+                                            float(cs[L.B_TLAST]))
+        log = c._log
+        log._s, log._sw = ex.lg[0].tolist(), ex.lg[2].tolist()
+        log._n, log._nw = ex.lg[1].astype(np.int64).tolist(), ex.lg[3].astype(np.int64).tolist()
+        log._w, log._inv_w, log.t_last = (float(x) for x in ex.lgs)
+        if ex.kind == L.C_GLO:
+            if cs[L.B_HASPREV]:
+                c._prev = (float(cs[L.B_PD]), float(cs[L.B_PT]), float(cs[L.B_PR]))
+            c._dd, c._dT, c._dr, c._w_branch = (float(cs[L.B_DD]), float(cs[L.B_DT]),
+                                                float(cs[L.B_DR]), float(cs[L.B_WB]))
+    s, ss = ex.safety, ex.ss
+    s.clamped = int(ss[L.G_CLAMPED])
+    if ss[L.G_HASPREV]:
+        s._prev = {"temperature": float(ss[L.G_PT]), "displacement": float(ss[L.G_PD])}
+        s._since = {"temperature": float(ss[L.G_ST]), "displacement": float(ss[L.G_SD])}
+        s._vrange = {"temperature": [float(ss[L.G_VT0]), float(ss[L.G_VT1])],
+                     "displacement": [float(ss[L.G_VD0]), float(ss[L.G_VD1])]}

@@ -1,0 +1,374 @@
+"""The compiled executor: blocks of steps of a simulated run in numba, bit for bit the Python loop.
+
+:class:`CompiledSteps` offers the interface of :class:`smaexp.run.steps.PythonSteps` (``start``,
+``run``, ``take``, ``fault_row``, ``drive_zero``; see :mod:`smaexp.run.steps`) and takes each
+call's steps in one compiled function (:mod:`smaexp.run._loop_block`), never returning to Python
+per step. Same seed, same rows: every recorded channel has the same float64 values (NaN at the
+same places) as the Python executor's, the same trip at the same row with the same reason, the
+same weight records and the same final models and identification log (the tests in
+``tests/test_compiled.py`` compare every column with ``np.array_equal``).
+
+What it covers (:func:`unsupported` says why a run is not covered):
+
+- plant: :class:`~smaexp.plants.sma.SimulatedWire` without faults (any sensors: noise, lag,
+  coupling, gain error, offset, quantization; voltage or PWM drive; a bias spring);
+- controllers: ``pid_displacement`` and ``pid_temperature`` (voltage actuation),
+  ``open_loop`` (voltage) and ``open_loop_duty``, the adaptive or fixed inverse KP
+  (``command_history`` wire or reference) and GLO-MAP controllers (rate model, rate lead,
+  cooling network), in track or identify mode, with a voltage-actuated inner PID;
+- the safety checks of :class:`smaexp.safety.Safety`, unchanged (a trip's record is made by
+  the ``Safety`` object itself from the kernel's values).
+
+Not covered (the run uses the Python executor): replayed, KP and live plants, any fault (a
+sensor fault's NaN readings and a truth event's timing are left to the Python plant), power
+actuation (its square root is ``x ** 0.5``, whose libm ``pow`` numba may replace by ``sqrt``),
+KP + PI, the oracle, a controller with a viewer attached (the Rerun sink's ``write_model``),
+a real-time pacer.
+
+How it is chosen: :func:`choose` takes the compiled executor when every component is covered
+(``auto``, the default); ``outputs.executor: python`` in a spec, or the environment variable
+``SMAEXP_EXECUTOR=python``, keeps the Python one (``compiled`` insists, and fails the run's
+start with the reason if it cannot). The run's meta.json says which ran (``executor``) and,
+for Python, why (``executor_reason``).
+
+State: ``start`` resets the Python plant and controller (their own ``reset``) and copies their
+state into arrays; the models' weights and memories are the controller's own arrays (updated
+in place), everything else is copied back at every ``take``. The Python plant object itself is
+not advanced (its sensors' Generators are: the normals are drawn from them ahead of use, in the
+order the Python sensors draw them, BLOCK at a time).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import os
+from pathlib import Path
+
+import numpy as np
+
+from ..control.inverse import InverseKPController
+from ..control.inverse_glomap import InverseGloMapController
+from ..control.open_loop import OpenLoopDuty
+from ..control.pid import DisplacementPID, OpenLoopVoltage, TemperaturePID
+from ..plants import _wire_kernel as W
+from ..plants.sensors import BLOCK
+from ..plants.sma import SimulatedWire
+from ..plants.wire_sim import pack
+from ..safety import Safety
+from . import _loop_block, _loop_kernel
+from . import _loop_kernel as L
+from .steps import PythonSteps
+
+__all__ = ["CompiledSteps", "choose", "wanted", "unsupported", "check_cache", "EXECUTORS"]
+
+EXECUTORS = ("auto", "python", "compiled")
+#: hysteresis memory capacity of the compiled wire (reversal points; the Python plant's is a list)
+CAPACITY = 1 << 16
+
+_PLANT_COLS = {"displacement": L.O_D, "temperature": L.O_T, "displacement_true": L.O_DT,
+               "temperature_true": L.O_TT, "current": L.O_CUR, "martensite_fraction": L.O_XI}
+_CTRL_COLS = {"voltage": L.O_V, "duty": L.O_DUTY, "temperature_cmd": L.O_TC,
+              "model_prediction": L.O_PRED, "model_error": L.O_ERR, "rate_model_error": L.O_RERR}
+_NOT_FINITE = "reading is not finite (sensor dropout)"
+_JUMP = "jumped faster than physics allows"
+_STUCK = "reading stuck while the drive changed (sensor stuck)"
+#: trip code -> (channel, the Safety attribute holding the limit or the limit itself, what)
+TRIPS = {
+    L.T_VNAN: ("voltage", "finite", "command is not a number"),
+    L.T_TNAN: ("temperature", "finite", _NOT_FINITE),
+    L.T_DNAN: ("displacement", "finite", _NOT_FINITE),
+    L.T_RANGE: ("temperature", "sensor_range_c", "reading outside the sensor's physical range "
+                "(open thermocouple?)"),
+    L.T_TMAX: ("temperature", "max_temperature_c", "above max_temperature_c"),
+    L.T_DMAX: ("displacement", "displacement_max_mm", "above displacement_max_mm"),
+    L.T_DMIN: ("displacement", "displacement_min_mm", "below displacement_min_mm"),
+    L.T_IMAX: ("current", "max_current_a", "above max_current_a"),
+    L.T_PMAX: ("power", "max_power_w", "above max_power_w"),
+    L.T_TJUMP: ("temperature", "max_temperature_jump_c", _JUMP),
+    L.T_DJUMP: ("displacement", "max_displacement_jump_mm", _JUMP),
+    L.T_TSTUCK: ("temperature", "stuck_s", _STUCK),
+    L.T_DSTUCK: ("displacement", "stuck_s", _STUCK),
+}
+
+
+# -- numba's cache across files -----------------------------------------------------------------
+
+_SOURCES = (Path(_loop_kernel.__file__), Path(_loop_block.__file__), Path(W.__file__),
+            Path(__file__).parent.parent / "models" / "_kernels.py")
+
+
+def check_cache() -> None:
+    """Flush the loop kernels' on-disk numba cache when any source file they call into has
+    changed (numba checks only a function's own file): a stamp named by the sources' hash sits
+    in the cache folder."""
+    h = hashlib.sha256()
+    for p in _SOURCES:
+        try:
+            h.update(p.read_bytes())
+        except OSError:
+            return
+    fp = h.hexdigest()[:16]
+    funcs = [f for mod in (_loop_kernel, _loop_block) for f in vars(mod).values()
+             if getattr(f, "_cache", None) is not None and hasattr(f, "py_func")]
+    try:
+        folder = Path(funcs[0]._cache.cache_path)
+        stamp = folder / f"smaexp-loop-{fp}.stamp"
+        if stamp.exists():
+            return
+        for f in funcs:
+            f._cache.flush()
+        for old in folder.glob("smaexp-loop-*.stamp"):
+            old.unlink()
+        stamp.write_text("the numba cache of smaexp.run._loop_* matches these sources\n")
+    except (OSError, AttributeError, IndexError):
+        return
+
+
+check_cache()
+
+
+# -- what is covered ----------------------------------------------------------------------------
+
+def _pid_ok(c) -> str | None:
+    if c._r is not None:
+        return "power actuation of the PID is not compiled"
+    return None
+
+
+def unsupported(plant, controller, safety, pacer=None) -> str | None:
+    """Why the compiled executor cannot run these components (None: it can)."""
+    if pacer is not None:
+        return "a real-time pacer"
+    if type(plant) is not SimulatedWire:
+        return f"plant {type(plant).__name__} is not compiled"
+    if plant._faults:
+        return "plant faults are not compiled"
+    if safety is None or type(safety) is not Safety:
+        return "no standard safety checks"
+    if safety.max_voltage_v is None or safety.max_temperature_c is None:
+        return "a safety limit of None where a number is required"
+    ct = type(controller)
+    if ct in (DisplacementPID, TemperaturePID):
+        return _pid_ok(controller)
+    if ct in (OpenLoopVoltage, OpenLoopDuty):
+        return None
+    if ct in (InverseKPController, InverseGloMapController):
+        if type(controller.temp_pid) is not TemperaturePID:
+            return "the inner loop is not a TemperaturePID"
+        if controller._viewer is not None:
+            return "a viewer receives the weights"
+        if ct is InverseGloMapController and type(controller._gain) is not float:
+            return "a GLO-MAP gain matrix"
+        for a in _model_arrays(controller):
+            if not (a.dtype == np.float64 and a.flags.c_contiguous):
+                return "model arrays are not contiguous float64"
+        return _pid_ok(controller.temp_pid)
+    return f"controller {ct.__name__} is not compiled"
+
+
+def _model_arrays(c):
+    if isinstance(c, InverseKPController):
+        return [c.model.theta_, c._lo, c._hi, c.model.grid_, c._id._kappa, c._cmd._kappa]
+    return [m.coef_ for m in (c.model, c.rate_model, c.cooling_model) if m is not None]
+
+
+def wanted(want: str | None) -> str:
+    """The executor asked for: ``want``, or for None / ``auto`` the environment's
+    ``SMAEXP_EXECUTOR`` (``auto`` if unset)."""
+    if want in (None, "auto"):
+        want = os.environ.get("SMAEXP_EXECUTOR") or "auto"
+    if want not in EXECUTORS:
+        raise ValueError(f"executor must be one of {', '.join(EXECUTORS)}, got {want!r}")
+    return want
+
+
+def choose(plant, controller, safety, stop, dt, *, pacer=None, want: str | None = None):
+    """``(executor, name, reason)``: the compiled executor when ``want`` (None or ``auto``:
+    ``SMAEXP_EXECUTOR`` if set, else ``auto``) allows it and every component is covered, else
+    :class:`PythonSteps` and the reason. ``want="compiled"`` raises ``ValueError`` with the
+    reason when the run is not covered."""
+    want = wanted(want)
+    why = "asked for the python executor" if want == "python" else unsupported(plant, controller, safety, pacer)
+    if why is None:
+        return CompiledSteps(plant, controller, safety, stop, dt), "compiled", None
+    if want == "compiled":
+        raise ValueError(f"the compiled executor cannot run this: {why}")
+    return PythonSteps(plant, controller, safety, stop, dt, pacer), "python", why
+
+
+# -- the executor -------------------------------------------------------------------------------
+
+def _f(x) -> float:
+    return math.nan if x is None else float(x)
+
+
+class CompiledSteps:
+    """The compiled executor (module docstring); ``chunk``: steps per call the loop may ask."""
+
+    chunk = 1 << 20
+
+    def __init__(self, plant, controller, safety, stop, dt: float):
+        why = unsupported(plant, controller, safety)
+        if why is not None:
+            raise ValueError(f"the compiled executor cannot run this: {why}")
+        self.plant, self.controller, self.safety, self.stop = plant, controller, safety, stop
+        self.dt = float(dt)
+        drive_channels = tuple(getattr(plant, "drive_channels", ()))
+        self.plant_names = [c.name for c in plant.channels]
+        self.ctrl_names = (["voltage"] + [c.name for c in drive_channels]
+                           + [c.name for c in controller.channels])
+        pid = self._pid()
+        pid_keys = pid._keys if pid is not None else None
+        cols = dict(_CTRL_COLS)
+        if pid_keys is not None:
+            cols.update(zip(pid_keys, (L.O_P, L.O_I, L.O_DD)))
+        self._cols = [(n, _PLANT_COLS[n]) for n in self.plant_names] + [(n, cols[n]) for n in self.ctrl_names]
+        self.end: str | None = None
+        self.behind: str | None = None
+        self._out = np.zeros((L.NCOL, 4096))
+        self._n = 0
+
+    def _pid(self):
+        c = self.controller
+        if isinstance(c, (DisplacementPID, TemperaturePID)):
+            return c
+        return getattr(c, "temp_pid", None)
+
+    # -- start: the Python components' state into arrays ---------------------------------------
+
+    def start(self, seed: int | None) -> None:
+        p, c, s = self.plant, self.controller, self.safety
+        meas = p.reset(seed=seed)
+        c.reset()
+        self.par = pack(p)
+        self.st = np.zeros(W.NSTATE)
+        self.mem = np.empty((CAPACITY, 2))
+        W.wire_reset(self.par, self.st, self.mem)
+        self.mv = np.array([meas[n] for n in _PLANT_COLS], dtype=np.float64)
+        sensors = (p._tc, p._lv)
+        self.sen = np.zeros((2, 8))
+        for j, x in enumerate(sensors):
+            alpha = 1.0 - math.exp(-self.dt / x._tau) if x._tau > 0.0 else 1.0
+            self.sen[j] = (x._g, x._ref, 1.0 if x._tau > 0.0 else 0.0, alpha, x._k, x._offset,
+                           x._sigma, x._q)
+        self.sy = np.array([x._y for x in sensors])
+        self._rngs = [x._rng for x in sensors]
+        self.z = [np.array(x._z, dtype=np.float64) for x in sensors]
+        self.zi = np.array([x._i for x in sensors], dtype=np.int64)
+        self._pack_safety(s)
+        self._pack_controller(c)
+
+    def _pack_safety(self, s: Safety) -> None:
+        rng = s.sensor_range_c
+        self.sf = np.array([s.max_voltage_v, s.max_temperature_c, _f(s.max_current_a),
+                            _f(s.max_power_w), _f(s.displacement_min_mm), _f(s.displacement_max_mm),
+                            _f(rng[0] if rng else None), _f(rng[1] if rng else None), _f(s.stuck_s),
+                            s.stuck_dv_v, _f(s.max_temperature_jump_c),
+                            _f(s.max_displacement_jump_mm)], dtype=np.float64)
+        ss = np.zeros(11)
+        ss[L.G_TRIP] = 1.0 if s.trip is not None else 0.0
+        ss[L.G_CLAMPED] = s.clamped
+        if s._prev:
+            ss[L.G_HASPREV] = 1.0
+            ss[L.G_PT], ss[L.G_PD] = s._prev["temperature"], s._prev["displacement"]
+            if s._since:
+                ss[L.G_ST], ss[L.G_SD] = s._since["temperature"], s._since["displacement"]
+                ss[L.G_VT0:L.G_VT1 + 1] = s._vrange["temperature"]
+                ss[L.G_VD0:L.G_VD1 + 1] = s._vrange["displacement"]
+        self.ss = ss
+        self.trip = np.zeros(3)
+
+    def _pack_controller(self, c) -> None:
+        from ._compiled_pack import pack_controller
+        pack_controller(self, c)
+
+    # -- the protocol --------------------------------------------------------------------------
+
+    def _draw(self, m: int) -> None:
+        """At least ``m`` normals ahead for each sensor, drawn BLOCK at a time from its own
+        Generator exactly as the Python sensor draws them."""
+        for j in range(2):
+            z, i = self.z[j], int(self.zi[j])
+            if z.size - i >= m:
+                continue
+            parts = [z[i:]]
+            have = z.size - i
+            while have < m:
+                parts.append(self._rngs[j].standard_normal(BLOCK))
+                have += BLOCK
+            self.z[j] = np.concatenate(parts)
+            self.zi[j] = 0
+
+    def run(self, k: int, ref: np.ndarray, i: int, m: int) -> int:
+        if m <= 0:
+            return 0
+        self._draw(m + 1)
+        need = self._n + m + 1
+        if need > self._out.shape[1]:
+            out = np.zeros((L.NCOL, max(need, 2 * self._out.shape[1])))
+            out[:, :self._n] = self._out[:, :self._n]
+            self._out = out
+        if self._w is not None:
+            self._w.ensure(m)
+        w = self._w
+        n, end = _loop_block.run_steps(
+            k, m, self.dt, ref, i, self.stop.signal is not None, self.par, self.st, self.mem,
+            self.sen, self.sy, self.z[0], self.z[1], self.zi, self.mv,
+            self.kind, self.pp, self.ps, self.sf, self.ss, self.trip, self.cp, self.cs,
+            *self.kp_arrays, *self.glo_arrays, self.lg, self.lgs,
+            w.t if w else self._no_wt, w.rows if w else self._no_wrows, self.wn,
+            self._out, self._n)
+        self._n += n
+        if w is not None:
+            w.flush(self.controller, self.wn)
+        if end == L.E_INTERRUPT:
+            self.end = "interrupt"
+        elif end == L.E_TRIP:
+            self.end = "trip"
+        if self.trip[0] != 0.0 and self.safety.trip is None:
+            self._record_trip()
+        return n
+
+    def _record_trip(self) -> None:
+        s = self.safety
+        code, t, value = int(self.trip[0]), float(self.trip[1]), float(self.trip[2])
+        channel, limit, what = TRIPS[code]
+        if limit != "finite":
+            limit = getattr(s, limit)
+            limit = list(limit) if isinstance(limit, tuple) else limit
+        s._trip(t, channel, value, limit, what)
+
+    def buffered(self) -> int:
+        """Complete rows taken since the last :meth:`take`."""
+        return self._n
+
+    def take(self) -> tuple[int, dict[str, np.ndarray]]:
+        n = self._n
+        out = self._out
+        cols = {name: out[c, :n].copy() for name, c in self._cols}
+        self._n = 0
+        self._sync()
+        return n, cols
+
+    def _sync(self) -> None:
+        from ._compiled_pack import sync_back
+        sync_back(self)
+
+    def fault_row(self) -> bool:
+        o = self._out[:, self._n]
+        o[:] = math.nan
+        o[L.O_V] = 0.0
+        duty = self.plant.drive(0.0).get("duty") if getattr(self.plant, "drive_channels", ()) else None
+        if duty is not None:
+            o[L.O_DUTY] = duty
+        self._n += 1
+        return True
+
+    def drive_zero(self) -> None:
+        """As :meth:`PythonSteps.drive_zero` (the Python plant, whose state the compiled loop does
+        not advance, gets 0 V; nothing is recorded)."""
+        try:
+            self.plant.step(0.0, self.dt)
+        except Exception:  # noqa: BLE001 - the run is already ending for another reason
+            pass
