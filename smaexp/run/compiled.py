@@ -204,9 +204,12 @@ def _f(x) -> float:
 
 
 class CompiledSteps:
-    """The compiled executor (module docstring); ``chunk``: steps per call the loop may ask."""
+    """The compiled executor (module docstring); ``chunk``: steps per call the loop may ask;
+    ``block_rows``: the block the session asks the loop for (a block costs about 0.1 ms of
+    Python around it: the reference's evaluation, the columns, the sinks' calls)."""
 
     chunk = 1 << 20
+    block_rows = 16384
 
     def __init__(self, plant, controller, safety, stop, dt: float):
         why = unsupported(plant, controller, safety)
@@ -226,7 +229,7 @@ class CompiledSteps:
         self._cols = [(n, _PLANT_COLS[n]) for n in self.plant_names] + [(n, cols[n]) for n in self.ctrl_names]
         self.end: str | None = None
         self.behind: str | None = None
-        self._out = np.zeros((L.NCOL, 4096))
+        self._out = np.empty((L.NCOL, 4096))
         self._n = 0
 
     def _pid(self):
@@ -306,7 +309,7 @@ class CompiledSteps:
         self._draw(m + 1)
         need = self._n + m + 1
         if need > self._out.shape[1]:
-            out = np.zeros((L.NCOL, max(need, 2 * self._out.shape[1])))
+            out = np.empty((L.NCOL, max(need, 2 * self._out.shape[1])))
             out[:, :self._n] = self._out[:, :self._n]
             self._out = out
         if self._w is not None:
@@ -346,7 +349,8 @@ class CompiledSteps:
     def take(self) -> tuple[int, dict[str, np.ndarray]]:
         n = self._n
         out = self._out
-        cols = {name: out[c, :n].copy() for name, c in self._cols}
+        cols = {name: out[c, :n] for name, c in self._cols}  # views: the buffer is handed over
+        self._out = np.empty_like(out)
         self._n = 0
         self._sync()
         return n, cols

@@ -27,6 +27,12 @@ from .files import atomic_write
 
 SIGNALS = "signals.parquet"
 PARTS = "signals.parts"
+#: Parquet writer options of the dataset: no dictionary encoding (float samples rarely repeat:
+#: pyarrow's dictionary attempt made writing 5x slower and the file 10 % larger)
+WRITE_OPTIONS = {"use_dictionary": False}
+#: the parts (read once by the merge, then removed) are not compressed: half the cost to write
+#: and to read back
+PART_OPTIONS = {**WRITE_OPTIONS, "compression": "none"}
 
 # ---------------------------------------------------------------------------- writing
 
@@ -78,7 +84,7 @@ class ParquetSink:
                     for n in self.names]
             table = pa.Table.from_arrays(cols, schema=self.schema)
             part = self.run_dir / PARTS / f"part-{self._n_parts:05d}.parquet"
-            atomic_write(part, lambda tmp: pq.write_table(table, tmp))
+            atomic_write(part, lambda tmp: pq.write_table(table, tmp, **PART_OPTIONS))
             self._n_parts += 1
             self.rows_written += table.num_rows
             self.last_t = float(self._blocks[-1]["t"][-1])
@@ -142,7 +148,7 @@ def compact(run_dir: Path, metadata: Mapping[str, str] | None = None, *,
         nonlocal rows
         pending: list[pa.Table] = []
         n_pending = 0
-        with pq.ParquetWriter(tmp, schema) as writer:
+        with pq.ParquetWriter(tmp, schema, **WRITE_OPTIONS) as writer:
             for part in parts:
                 table = pq.read_table(part)
                 pending.append(table)

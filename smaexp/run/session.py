@@ -27,6 +27,11 @@ from .realtime import OffloadedSink, pacer_for
 from .runner import LoopResult, StopFlag, interrupts, run_loop
 
 
+#: the metrics' passes over a run's columns share one read of them up to this size (a 600 s run
+#: at 1 kHz: 14 MB); above it, each pass reads the file a row group at a time (memory flat)
+METRICS_CACHE_BYTES = 32 * 2**20
+
+
 @dataclass
 class RunOutcome:
     run_id: str
@@ -39,7 +44,8 @@ def tracking_metrics(source, meta: dict, reference_unit: str, adapting: bool | N
     """The ``metrics`` block of a finished run, from its stored dataset (so it matches the file):
     :func:`smaexp.analysis.windows.run_summary_chunks` over the default window of the run's test
     kind. ``source`` is the run folder (read a row group at a time) or the dataset as an Arrow
-    table (read a record batch at a time): memory does not grow with the run."""
+    table (read a record batch at a time): memory does not grow with the run (beyond
+    ``METRICS_CACHE_BYTES``, the columns' one read shared by the passes of a shorter run)."""
     from ..analysis.windows import run_summary_chunks
 
     wanted = ["t", "reference", meta.get("tracks"), "model_error"]
@@ -58,8 +64,15 @@ def tracking_metrics(source, meta: dict, reference_unit: str, adapting: bool | N
         names = store.signals_schema(source).names
         cols = [n for n in wanted if n and n in names]
 
-        def batches():
-            return store.iter_signals(source, cols)
+        rows = store.signals_rows(source)
+        if rows * len(cols) * 8 <= METRICS_CACHE_BYTES:  # read once, not once per pass
+            held = list(store.iter_signals(source, cols))
+
+            def batches():
+                return iter(held)
+        else:
+            def batches():
+                return store.iter_signals(source, cols)
 
     units = {n: (c or {}).get("unit", "") for n, c in (meta.get("columns") or {}).items()}
     return run_summary_chunks(batches, meta, reference_unit=reference_unit, adapting=adapting,
@@ -182,7 +195,7 @@ def _execute(loaded, data_root, rerun, on_block, built, flag: StopFlag) -> RunOu
                           sinks=sinks if offload is None else [offload, *sinks[1:]],
                           seed=spec.seed, stop=flag, on_block=block_done,
                           pace=spec.outputs.pace if pacer is None else None, pacer=pacer,
-                          executor=executor)
+                          executor=executor, block_rows=getattr(executor, "block_rows", 1000))
         if offload is not None:
             result = offload.finish(result)
         meta.update(_plant_metadata(built.plant))
