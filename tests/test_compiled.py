@@ -106,6 +106,10 @@ def _same_adaptive(p, c):
     tc, wc = bc.controller.drain_weights()
     assert np.array_equal(tp, tc) and np.array_equal(wp, wc) and len(tp) > 10
     assert np.array_equal(bp.controller.weight_vector(), bc.controller.weight_vector())
+    if hasattr(bp.controller, "command_memory"):  # KP: both memories end where Python's do
+        for m in ("identification_memory", "command_memory"):
+            mp, mc = getattr(bp.controller, m), getattr(bc.controller, m)
+            assert np.array_equal(mp.kappa, mc.kappa) and mp.last_input == mc.last_input
     for kw in ({}, {"in_window": True}, {"last_s": 1.0}):
         assert (np.isnan(bp.controller.identification_rms(**kw)) and np.isnan(bc.controller.identification_rms(**kw))) \
             or bp.controller.identification_rms(**kw) == bc.controller.identification_rms(**kw)

@@ -148,6 +148,11 @@ def sync_back(ex) -> None:
         log._s, log._sw = ex.lg[0].tolist(), ex.lg[2].tolist()
         log._n, log._nw = ex.lg[1].astype(np.int64).tolist(), ex.lg[3].astype(np.int64).tolist()
         log._w, log._inv_w, log.t_last = (float(x) for x in ex.lgs)
+        if ex.kind == L.C_KP and c._wire and cs[L.B_HASPREV] and c.mode == "track":
+            # the command memory of the last step: the wire's memory advanced to the reference
+            c._cmd.copy_from(c._id)
+            c._cmd.step(float(cs[L.B_V]))
+            cs[L.B_HASPREV] = 0.0
         if ex.kind == L.C_GLO:
             if cs[L.B_HASPREV]:
                 c._prev = (float(cs[L.B_PD]), float(cs[L.B_PT]), float(cs[L.B_PR]))

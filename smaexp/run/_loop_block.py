@@ -37,6 +37,67 @@ def _kp_step(kappa, theta, s, inv_a, state, u, rv):
     return _kp_advance(kappa, theta, s, inv_a, state, u, rv)[0]
 
 
+@njit(inline="always", **_JIT)
+def _probe_rise(src, theta, rv, i, K):
+    """Row i's sum theta_ij kappa_ij after a rising sample, as _rise_row computes it (same
+    four interleaved accumulators), writing nothing."""
+    a0 = 0.0; a1 = 0.0; a2 = 0.0; a3 = 0.0
+    j = i
+    while j + 3 < K:
+        a0 += theta[i, j] * max(src[i, j], rv[j]); a1 += theta[i, j + 1] * max(src[i, j + 1], rv[j + 1])
+        a2 += theta[i, j + 2] * max(src[i, j + 2], rv[j + 2]); a3 += theta[i, j + 3] * max(src[i, j + 3], rv[j + 3])
+        j += 4
+    while j < K:
+        a0 += theta[i, j] * max(src[i, j], rv[j])
+        j += 1
+    return (a0 + a1) + (a2 + a3)
+
+
+@njit(inline="always", **_JIT)
+def _probe_fall(src, theta, r, i, K):
+    """Row i's sum after a falling (or equal, r = 1) sample, as _fall_row, writing nothing."""
+    a0 = 0.0; a1 = 0.0; a2 = 0.0; a3 = 0.0
+    j = i
+    while j + 3 < K:
+        a0 += theta[i, j] * min(src[i, j], r); a1 += theta[i, j + 1] * min(src[i, j + 1], r)
+        a2 += theta[i, j + 2] * min(src[i, j + 2], r); a3 += theta[i, j + 3] * min(src[i, j + 3], r)
+        j += 4
+    while j < K:
+        a0 += theta[i, j] * min(src[i, j], r)
+        j += 1
+    return (a0 + a1) + (a2 + a3)
+
+
+@njit(**_JIT)
+def _kp_probe(src, theta, s, inv_a, prev, u, rv):
+    """The output of ``KPMemory.step(u)`` on a copy of the memory ``src`` whose last input is
+    ``prev`` (``copy_from`` then ``step``: the inverse controller's command from the wire's
+    history), without making the copy: _kp_advance's operations and sums, in its order."""
+    if not np.isfinite(u):
+        return np.nan
+    K = s.shape[0]
+    y = 0.0
+    if u > prev:
+        for j in range(K):
+            rv[j] = min(max((u - s[j]) * inv_a, 0.0), 1.0)
+        for i in range(K):
+            if src[i, i] == 0.0 and rv[i] == 0.0:
+                continue
+            y += _probe_rise(src, theta, rv, i, K)
+    elif u < prev:
+        for i in range(K):
+            if src[i, i] == 0.0:
+                continue
+            r = min(max((u - s[i]) * inv_a, 0.0), 1.0)
+            y += _probe_fall(src, theta, r, i, K)
+    else:
+        for i in range(K):
+            if src[i, i] == 0.0:
+                continue
+            y += _probe_fall(src, theta, 1.0, i, K)
+    return y
+
+
 @njit(**_JIT)
 def _record(cs, cp, t, theta, c0, c1, c2, kind, wt, wrows, wn):
     """InverseBase._record: the weight vector at ``t`` (KP: the upper triangle row by row;
@@ -85,9 +146,8 @@ def _kp_model(cp, t, reference, d, T, dt, theta, blo, bhi, grid, inv_a, kid, sid
     log_add(lg, lgs, t, e, cp[A_GLO] <= d <= cp[A_GHI])
     if cp[A_TRACK] == 0.0:
         return reference, pred, e
-    if cp[A_WIRE] != 0.0:
-        kcmd[:, :] = kid
-        scmd[0] = sid[0]
+    if cp[A_WIRE] != 0.0:  # the command memory is made from the last reference at the sync
+        return _kp_probe(kid, theta, grid, inv_a, sid[0], reference, rv), pred, e
     return _kp_step(kcmd, theta, grid, inv_a, scmd, reference, rv), pred, e
 
 
@@ -195,6 +255,8 @@ def run_steps(k, m, dt, ref, i0, stop, par, st, mem, sen, sy, zt, zd, zi, mv,
                     projected = True
                 tc, pred, e = _kp_model(cp, t, r, d, T, dt, theta, blo, bhi, grid, inv_a, kid,
                                         sid, kcmd, scmd, rv, flat, lg, lgs)
+                cs[B_V] = r  # the last reference (the command memory's last input)
+                cs[B_HASPREV] = 1.0
                 er = np.nan
             else:
                 _glo_model(cp, cs, t, r, d, T, dt, netp, P0, P1, P2, c0, c1, c2, G, vals, upd,

@@ -1,0 +1,118 @@
+"""Issue 12's figures in one run: memory against run length, the compiled loop's real-time
+factor end to end, and sweep throughput.
+
+    .venv/bin/python benchmarks/bench_scale.py [--repeats 3] [--no-python] [--no-sweep]
+                                               [--memory 600,6000]
+
+1. Peak RSS (``ru_maxrss`` of a child ``smaexp run``, as ``bench_memory.py``) of the PI sine
+   for each ``--memory`` duration and the ratio of the longest to the shortest (target <= 1.3).
+2. Real-time factor end to end: ``smaexp run SPEC --set duration=D`` in a child process for
+   D = 61 and 601 s, ``--repeats`` times each; the factor is 540 s over the difference of the
+   median wall times, so start-up (imports, numba's cache, the build) cancels and everything
+   else counts: the loop, the Parquet parts, the merge, the metrics at close. For the PI sine
+   (``experiments/thesis/sine_pi.yaml``, target >= 1000x) and the adaptive inverse KP
+   (``sine_kp.yaml``, target >= 300x), with the compiled executor and with the Python one
+   (``--set outputs.executor=...``). The same difference of the children's CPU time (user +
+   system) is printed beside it: on a loaded machine it stretches less than wall time.
+3. Sweep runs per minute with ``-j 1`` and ``-j 2`` (``bench_sweep.measure``, local pool).
+
+Medians of the repeats; the load average is printed before and after (on a shared machine the
+figures are lower bounds of what a quiet one gives).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+THESIS = ROOT / "experiments" / "thesis"
+SHORT, LONG = 61.0, 601.0
+TARGETS = {"sine_pi": 1000.0, "sine_kp": 300.0}
+
+
+def _load() -> str:
+    a, b, c = os.getloadavg()
+    return f"load average {a:.2f} {b:.2f} {c:.2f} on {os.cpu_count()} cores"
+
+
+def child_run(spec: Path, duration: float, data: Path, *sets: str) -> tuple[float, float, float]:
+    """(wall s, CPU s, peak RSS MiB) of one ``smaexp run`` in a child process."""
+    cmd = [sys.executable, "-m", "smaexp", "run", str(spec), "--set", f"duration={duration:g}",
+           "--data", str(data), "--quiet"]
+    for s in sets:
+        cmd += ["--set", s]
+    t0 = time.perf_counter()
+    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL)
+    _, status, usage = os.wait4(proc.pid, 0)
+    wall = time.perf_counter() - t0
+    if os.waitstatus_to_exitcode(status) != 0:
+        raise SystemExit(f"{' '.join(cmd)} failed")
+    return wall, usage.ru_utime + usage.ru_stime, usage.ru_maxrss / 1024.0
+
+
+def real_time_factor(spec: Path, executor: str, repeats: int, data: Path) -> dict:
+    """Median wall and CPU of the 61 s and 601 s runs and the factor of their difference."""
+    child_run(spec, 1.0, data, f"outputs.executor={executor}")  # warm the caches
+    runs = {d: [child_run(spec, d, data, f"outputs.executor={executor}") for _ in range(repeats)]
+            for d in (SHORT, LONG)}
+    med = {d: (statistics.median(r[0] for r in rs), statistics.median(r[1] for r in rs))
+           for d, rs in runs.items()}
+    dw = med[LONG][0] - med[SHORT][0]
+    dc = med[LONG][1] - med[SHORT][1]
+    span = LONG - SHORT
+    return {"short": med[SHORT], "long": med[LONG], "wall_x": span / dw if dw > 0 else float("inf"),
+            "cpu_x": span / dc if dc > 0 else float("inf")}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--memory", default="600,6000", help="run lengths (s) for peak RSS; '' skips")
+    ap.add_argument("--no-python", action="store_true", help="skip the Python executor's factors")
+    ap.add_argument("--no-sweep", action="store_true")
+    args = ap.parse_args()
+    print(f"bench_scale: {_load()}")
+    with tempfile.TemporaryDirectory(prefix="bench-scale-") as tmp:
+        data = Path(tmp)
+        durations = [float(d) for d in args.memory.split(",") if d]
+        if durations:
+            print("\n1. peak RSS of `smaexp run sine_pi.yaml` (compiled executor)")
+            peaks = {}
+            for d in durations:
+                wall, cpu, peak = child_run(THESIS / "sine_pi.yaml", d, data)
+                peaks[d] = peak
+                print(f"   {d:>8g} s   peak {peak:7.1f} MiB   wall {wall:6.2f} s")
+            lo, hi = min(durations), max(durations)
+            print(f"   ratio {hi:g} s / {lo:g} s: {peaks[hi] / peaks[lo]:.3f}  (target <= 1.3)")
+
+        print(f"\n2. real-time factor end to end: 540 s / (median {LONG:g} s run - median {SHORT:g} s run), "
+              f"{args.repeats} repeats")
+        print(f"   {'spec':<9} {'executor':<9} {'61 s wall':>9} {'601 s wall':>10} {'factor':>8} "
+              f"{'cpu factor':>10}  target")
+        for name in ("sine_pi", "sine_kp"):
+            for executor in ("compiled",) + (() if args.no_python else ("python",)):
+                f = real_time_factor(THESIS / f"{name}.yaml", executor, args.repeats, data)
+                target = f">= {TARGETS[name]:g}x" if executor == "compiled" else ""
+                print(f"   {name:<9} {executor:<9} {f['short'][0]:8.2f}s {f['long'][0]:9.2f}s "
+                      f"{f['wall_x']:7.0f}x {f['cpu_x']:9.0f}x  {target}", flush=True)
+
+    if not args.no_sweep:
+        import bench_sweep
+
+        print("\n3. sweep throughput (bench_sweep.measure: 8 points of 20 s, local pool)")
+        fig = bench_sweep.measure(points=8, duration=20.0, repeats=args.repeats, dask=False)
+        for backend, rate, loop in fig["rows"]:
+            print(f"   {backend:<12} {rate:6.1f} runs/min   (one run's loop {loop:.2f} s)")
+    print(f"\nbench_scale: {_load()}")
+
+
+if __name__ == "__main__":
+    main()
