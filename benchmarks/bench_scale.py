@@ -13,7 +13,8 @@ factor end to end, and sweep throughput.
    (``experiments/thesis/sine_pi.yaml``, target >= 1000x) and the adaptive inverse KP
    (``sine_kp.yaml``, target >= 300x), with the compiled executor and with the Python one
    (``--set outputs.executor=...``). The same difference of the children's CPU time (user +
-   system) is printed beside it: on a loaded machine it stretches less than wall time.
+   system) is printed beside it (on a loaded machine it stretches less than wall time), and
+   the loop's own factor (meta.json ``loop.real_time_factor``, median of the 601 s runs).
 3. Sweep runs per minute with ``-j 1`` and ``-j 2`` (``bench_sweep.measure``, local pool).
 
 Medians of the repeats; the load average is printed before and after (on a shared machine the
@@ -23,6 +24,7 @@ figures are lower bounds of what a quiet one gives).
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import statistics
 import subprocess
@@ -43,8 +45,13 @@ def _load() -> str:
     return f"load average {a:.2f} {b:.2f} {c:.2f} on {os.cpu_count()} cores"
 
 
-def child_run(spec: Path, duration: float, data: Path, *sets: str) -> tuple[float, float, float]:
-    """(wall s, CPU s, peak RSS MiB) of one ``smaexp run`` in a child process."""
+def _last_meta(data: Path) -> dict:
+    runs = sorted((data / "runs").iterdir(), key=lambda p: p.stat().st_mtime)
+    return json.loads((runs[-1] / "meta.json").read_text())
+
+
+def child_run(spec: Path, duration: float, data: Path, *sets: str) -> tuple[float, float, float, dict]:
+    """(wall s, CPU s, peak RSS MiB, its meta.json) of one ``smaexp run`` in a child process."""
     cmd = [sys.executable, "-m", "smaexp", "run", str(spec), "--set", f"duration={duration:g}",
            "--data", str(data), "--quiet"]
     for s in sets:
@@ -55,7 +62,7 @@ def child_run(spec: Path, duration: float, data: Path, *sets: str) -> tuple[floa
     wall = time.perf_counter() - t0
     if os.waitstatus_to_exitcode(status) != 0:
         raise SystemExit(f"{' '.join(cmd)} failed")
-    return wall, usage.ru_utime + usage.ru_stime, usage.ru_maxrss / 1024.0
+    return wall, usage.ru_utime + usage.ru_stime, usage.ru_maxrss / 1024.0, _last_meta(data)
 
 
 def real_time_factor(spec: Path, executor: str, repeats: int, data: Path) -> dict:
@@ -65,11 +72,13 @@ def real_time_factor(spec: Path, executor: str, repeats: int, data: Path) -> dic
             for d in (SHORT, LONG)}
     med = {d: (statistics.median(r[0] for r in rs), statistics.median(r[1] for r in rs))
            for d, rs in runs.items()}
+    loop = statistics.median(r[3]["loop"]["real_time_factor"] for r in runs[LONG])
+    ran = {r[3]["executor"] for rs in runs.values() for r in rs}
     dw = med[LONG][0] - med[SHORT][0]
     dc = med[LONG][1] - med[SHORT][1]
     span = LONG - SHORT
     return {"short": med[SHORT], "long": med[LONG], "wall_x": span / dw if dw > 0 else float("inf"),
-            "cpu_x": span / dc if dc > 0 else float("inf")}
+            "cpu_x": span / dc if dc > 0 else float("inf"), "loop_x": loop, "ran": ",".join(sorted(ran))}
 
 
 def main() -> None:
@@ -87,7 +96,7 @@ def main() -> None:
             print("\n1. peak RSS of `smaexp run sine_pi.yaml` (compiled executor)")
             peaks = {}
             for d in durations:
-                wall, cpu, peak = child_run(THESIS / "sine_pi.yaml", d, data)
+                wall, cpu, peak, _ = child_run(THESIS / "sine_pi.yaml", d, data)
                 peaks[d] = peak
                 print(f"   {d:>8g} s   peak {peak:7.1f} MiB   wall {wall:6.2f} s")
             lo, hi = min(durations), max(durations)
@@ -96,13 +105,15 @@ def main() -> None:
         print(f"\n2. real-time factor end to end: 540 s / (median {LONG:g} s run - median {SHORT:g} s run), "
               f"{args.repeats} repeats")
         print(f"   {'spec':<9} {'executor':<9} {'61 s wall':>9} {'601 s wall':>10} {'factor':>8} "
-              f"{'cpu factor':>10}  target")
+              f"{'cpu factor':>10} {'loop only':>9}  target")
         for name in ("sine_pi", "sine_kp"):
             for executor in ("compiled",) + (() if args.no_python else ("python",)):
                 f = real_time_factor(THESIS / f"{name}.yaml", executor, args.repeats, data)
                 target = f">= {TARGETS[name]:g}x" if executor == "compiled" else ""
+                if f["ran"] != executor:
+                    raise SystemExit(f"{name}: asked for {executor}, ran {f['ran']}")
                 print(f"   {name:<9} {executor:<9} {f['short'][0]:8.2f}s {f['long'][0]:9.2f}s "
-                      f"{f['wall_x']:7.0f}x {f['cpu_x']:9.0f}x  {target}", flush=True)
+                      f"{f['wall_x']:7.0f}x {f['cpu_x']:9.0f}x {f['loop_x']:8.0f}x  {target}", flush=True)
 
     if not args.no_sweep:
         import bench_sweep

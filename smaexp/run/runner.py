@@ -9,11 +9,12 @@ Structure (memory flat in run length): the run goes in blocks of at most ``block
 For each block the loop evaluates the reference over the block (:mod:`smaexp.run.reference`),
 has an *executor* take the steps, and hands the block's columns to the sinks; nothing that
 grows with the run is kept. The executor runs up to 64 steps per call (one with a real-time
-pacer); between calls the loop paces against the wall clock (``pace``) and ends a block early
+pacer; its ``chunk`` if it says, e.g. the compiled executor's whole block, when nothing paces
+the run); between calls the loop paces against the wall clock (``pace``) and ends a block early
 once ``max_block_wall_s`` of wall time has passed, so sinks see data at least that often. The
 executor (:mod:`smaexp.run.steps`; :class:`~smaexp.run.steps.PythonSteps` by default: one Python
-call of the controller, the safety check and the plant per step) is the seam for another one,
-a compiled loop, say: the reference, the sinks and the pacing stay here.
+call of the controller, the safety check and the plant per step; :mod:`smaexp.run.compiled`:
+blocks of steps in numba) takes the steps: the reference, the sinks and the pacing stay here.
 """
 
 from __future__ import annotations
