@@ -115,10 +115,16 @@ def _same_adaptive(p, c):
             or bp.controller.identification_rms(**kw) == bc.controller.identification_rms(**kw)
 
 
-def test_inverse_kp_adaptive_bit_identical():
-    p, c = _both(_spec(THESIS / "sine_kp.yaml", "duration=3"))
+@pytest.mark.parametrize("path, sets", [
+    (THESIS / "sine_kp.yaml", ["duration=3"]),
+    # Fig. 20 read literally (the command memory driven by the reference); a fixed model
+    (THESIS / "sine_kp.yaml", ["duration=2", "controller.command_history=reference"]),
+    (THESIS / "fixed_kp.yaml", ["duration=2"]),
+    (THESIS / "ident_kp.yaml", ["duration=2"]),   # identification: the reference is T_cmd
+])
+def test_inverse_kp_bit_identical(path, sets):
+    p, c = _both(_spec(path, *sets))
     _same_adaptive(p, c)
-    assert p[2].controller.adapt
 
 
 def test_inverse_glomap_adaptive_bit_identical():
