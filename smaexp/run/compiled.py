@@ -146,6 +146,10 @@ def unsupported(plant, controller, safety, pacer=None) -> str | None:
         return "plant faults are not compiled"
     if safety is None or type(safety) is not Safety:
         return "no standard safety checks"
+    for obj, names in ((plant, ("step", "reset")), (controller, ("step", "reset")), (safety, ("check",))):
+        patched = [n for n in names if n in vars(obj)]
+        if patched:  # a test's stand-in, say: only the Python loop calls it
+            return f"{type(obj).__name__}.{patched[0]} is replaced on the object"
     if safety.max_voltage_v is None or safety.max_temperature_c is None:
         return "a safety limit of None where a number is required"
     ct = type(controller)
@@ -249,6 +253,9 @@ class CompiledSteps:
         self.mem = np.empty((CAPACITY, 2))
         W.wire_reset(self.par, self.st, self.mem)
         self.mv = np.array([meas[n] for n in _PLANT_COLS], dtype=np.float64)
+        if (self.st[W.S_T], self.st[W.S_DISP], self.st[W.S_XI]) != (
+                meas["temperature_true"], meas["displacement_true"], meas["martensite_fraction"]):
+            raise RuntimeError("the compiled wire does not start where the Python plant does")
         sensors = (p._tc, p._lv)
         self.sen = np.zeros((2, 8))
         for j, x in enumerate(sensors):
