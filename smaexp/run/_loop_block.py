@@ -20,7 +20,7 @@ from ..plants._wire_kernel import P_MAXD, P_PWM, P_VHI, P_VLO, P_VS, S_CUR, S_DI
 from ._loop_kernel import (A_ADAPT, A_COOL, A_DTG, A_EVERY, A_GAIN, A_GHI, A_GLO, A_HIB, A_LEAD,
                            A_RATE, A_RGAIN, A_TAU, A_THI, A_TLO, A_TRACK, A_VHI, A_VLO, A_VS,
                            A_WIRE, B_DD, B_DR, B_DT, B_HASPREV, B_NEXTW, B_PD, B_PR, B_PT, B_TCL,
-                           B_TLAST, B_V, B_WB, C_GLO, C_KP, C_OPEN_DUTY, C_OPEN_V, C_PID_D,
+                           B_TLAST, B_V, B_WB, C_KP, C_OPEN_DUTY, C_OPEN_V, C_PID_D,
                            C_PID_T, E_INTERRUPT, E_NONE, E_TRIP, G_TRIP, O_CUR, O_D, O_DD, O_DT,
                            O_DUTY, O_ERR, O_I, O_P, O_PRED, O_RERR, O_T, O_TC, O_TT, O_V, O_XI,
                            R_D, R_I, R_P, _BRANCH_RATE, glo_fit1, glo_predict1, kp_output,

@@ -95,7 +95,8 @@ class WeightsWriter:
                             np.concatenate([p[1] for p in pending]), pending[0][2])
         parts = self.run_dir / WEIGHTS_PARTS
         parts.mkdir(exist_ok=True)
-        atomic_write(parts / f"part-{self._n_parts:05d}.parquet", lambda tmp: pq.write_table(table, tmp))
+        atomic_write(parts / f"part-{self._n_parts:05d}.parquet",
+                     lambda tmp: pq.write_table(table, tmp, **dataset.PART_OPTIONS))
         self._n_parts += 1
 
     def close(self) -> str:
@@ -111,7 +112,7 @@ class WeightsWriter:
             table = self._table(np.zeros(0), np.zeros((0, len(names))), names)
         else:
             table = self._table(*self.ctrl.weights_history())
-        atomic_write(target, lambda tmp: pq.write_table(table, tmp))
+        atomic_write(target, lambda tmp: pq.write_table(table, tmp, **dataset.WRITE_OPTIONS))
         return WEIGHTS_FILE
 
 
