@@ -23,7 +23,13 @@ Not covered (the run uses the Python executor): replayed, KP and live plants, an
 sensor fault's NaN readings and a truth event's timing are left to the Python plant), power
 actuation (its square root is ``x ** 0.5``, whose libm ``pow`` numba may replace by ``sqrt``),
 KP + PI, the oracle, a controller with a viewer attached (the Rerun sink's ``write_model``),
-a real-time pacer.
+a real-time pacer, a component whose ``step``/``reset``/``check`` is replaced on the object
+(a test's stand-in: only the Python loop would call it).
+
+Speed (``benchmarks/bench_scale.py``): a PI step costs about 0.3-0.7 us (the wire's truth and
+the safety checks are most of it), an adaptive inverse KP step with K = 19 about 2-4 us (the
+model's advance, the law's update and the command's probe of the advance); around them the run
+path costs the Parquet parts, their merge and the metrics at close.
 
 How it is chosen: :func:`choose` takes the compiled executor when every component is covered
 (``auto``, the default); ``outputs.executor: python`` in a spec, or the environment variable
