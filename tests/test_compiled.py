@@ -182,9 +182,17 @@ def test_fallback_and_meta(tmp_path):
     ex, name, why = choose(b.plant, b.controller, b.safety, StopFlag(), b.dt)
     assert isinstance(ex, PythonSteps) and name == "python" and "not compiled" in why
     assert unsupported(b.plant, b.controller, b.safety) == why
-    out = execute(load_spec(THESIS / "sine_pi.yaml", ["duration=0.2"]), tmp_path)
+    out = execute(load_spec(THESIS / "sine_pi.yaml", ["duration=0.2", "outputs.executor=compiled"]), tmp_path)
     meta = json.loads((out.run_dir / "meta.json").read_text())
     assert meta["executor"] == "compiled" and "executor_reason" not in meta
+    # auto: a short run stays in Python (loading the compiled loop would cost more)
+    out = execute(load_spec(THESIS / "sine_pi.yaml", ["duration=0.2"]), tmp_path)
+    meta = json.loads((out.run_dir / "meta.json").read_text())
+    assert meta["executor"] == "python" and "short run" in meta["executor_reason"]
+    ex, name, _ = choose(b.plant, b.controller, b.safety, StopFlag(), b.dt, n_steps=10**6)
+    assert name == "python"  # KP + PI stays in Python however long
+    pi = build(load_spec(THESIS / "sine_pi.yaml", ["duration=0.2"]))
+    assert choose(pi.plant, pi.controller, pi.safety, StopFlag(), pi.dt, n_steps=10**6)[1] == "compiled"
     out = execute(load_spec(THESIS / "sine_pi.yaml", ["duration=0.2", "outputs.executor=python"]), tmp_path)
     meta = json.loads((out.run_dir / "meta.json").read_text())
     assert meta["executor"] == "python" and meta["executor_reason"] == "asked for the python executor"

@@ -32,7 +32,7 @@ model's advance, the law's update and the command's probe of the advance); aroun
 path costs the Parquet parts, their merge and the metrics at close.
 
 How it is chosen: :func:`choose` takes the compiled executor when every component is covered
-(``auto``, the default); ``outputs.executor: python`` in a spec, or the environment variable
+and the run is long enough to gain from it (``auto``, the default; :data:`MIN_STEPS`); ``outputs.executor: python`` in a spec, or the environment variable
 ``SMAEXP_EXECUTOR=python``, keeps the Python one (``compiled`` insists, and fails the run's
 start with the reason if it cannot). The run's meta.json says which ran (``executor``) and,
 for Python, why (``executor_reason``).
@@ -193,13 +193,26 @@ def wanted(want: str | None) -> str:
     return want
 
 
-def choose(plant, controller, safety, stop, dt, *, pacer=None, want: str | None = None):
+#: ``auto`` takes the compiled loop from this many steps on: loading it (numba's cache, about
+#: 0.3 s of CPU) costs more than it saves on a shorter run (a Python step of a PID controller
+#: costs about 5 us, of an inverse controller 20-40 us)
+MIN_STEPS = {"pid": 100_000, "inverse": 20_000}
+
+
+def choose(plant, controller, safety, stop, dt, *, pacer=None, want: str | None = None,
+           n_steps: int | None = None):
     """``(executor, name, reason)``: the compiled executor when ``want`` (None or ``auto``:
-    ``SMAEXP_EXECUTOR`` if set, else ``auto``) allows it and every component is covered, else
+    ``SMAEXP_EXECUTOR`` if set, else ``auto``) allows it and every component is covered (and,
+    for ``auto``, a run of ``n_steps`` is long enough to gain: :data:`MIN_STEPS`), else
     :class:`PythonSteps` and the reason. ``want="compiled"`` raises ``ValueError`` with the
     reason when the run is not covered."""
     want = wanted(want)
     why = "asked for the python executor" if want == "python" else unsupported(plant, controller, safety, pacer)
+    if why is None and want == "auto" and n_steps is not None:
+        least = MIN_STEPS["inverse" if isinstance(controller, (InverseKPController, InverseGloMapController))
+                          else "pid"]
+        if n_steps < least:
+            why = f"a short run ({n_steps} steps < {least}): loading the compiled loop would cost more"
     if why is None:
         return CompiledSteps(plant, controller, safety, stop, dt), "compiled", None
     if want == "compiled":

@@ -287,7 +287,7 @@ def _executor(built: Built, spec, flag: StopFlag, pacer):
     Python or None)."""
     from .compiled import choose
     return choose(built.plant, built.controller, built.safety, flag, spec.dt, pacer=pacer,
-                  want=spec.outputs.executor)
+                  want=spec.outputs.executor, n_steps=spec.n_steps)
 
 
 def _plant_metadata(plant) -> dict[str, Any]:
