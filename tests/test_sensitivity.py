@@ -96,3 +96,14 @@ def test_stall_and_runaway_scores_by_hand(tmp_path):
     assert s["offset"] == pytest.approx(2.0, rel=0.02)
     assert s["zero_v_share"] == 1.0
     assert s["rms_error"] == pytest.approx(math.sqrt(np.mean((r - d) ** 2)), rel=1e-12)
+
+
+def test_a_cell_at_the_suites_own_reference_reuses_its_run(tmp_path):
+    """The 0.5 Hz, 3 mm cell is the suite's own PI run (same resolved spec and seed): one run."""
+    from smaexp.analysis.suite import resolve_runs
+
+    suite = _suite(tmp_path, "sensitivity:\n  labels: [PI]\n  frequency_hz: [0.5]\n  amplitude_mm: [3]\n  periods: 1\n")
+    refs, _ = resolve_runs([str(suite)], tmp_path / "data")
+    assert len(refs) == 2 and refs[0].run_dir == refs[1].run_dir
+    assert [r.source for r in refs] == ["ran", "reused"] and refs[1].group == "sensitivity"
+    assert len(list((tmp_path / "data" / "runs").iterdir())) == 1

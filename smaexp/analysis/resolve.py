@@ -56,6 +56,8 @@ def resolve_runs(items: Sequence[str], data_root: str | os.PathLike, *, override
 
     refs: list[RunRef | None] = []
     todo: list[tuple[int, SuiteEntry, Any]] = []   # (index in refs, entry, loaded spec)
+    same: dict[tuple[str, int], int] = {}          # (spec hash, seed) -> its first todo item
+    later: list[tuple[int, SuiteEntry, int]] = []  # (index in refs, entry, that todo item)
     first_suite: Suite | None = None
     tell = on_event or (lambda *a: None)
     catalog = None if fresh else store.list_runs(data_root)  # read once
@@ -67,12 +69,16 @@ def resolve_runs(items: Sequence[str], data_root: str | os.PathLike, *, override
             entries = list(suite.entries) + (list(suite.sensitivity.entries) if suite.sensitivity else [])
             for entry in entries:
                 loaded = load_spec(entry.spec, list(entry.overrides) + list(overrides))
-                found = None if fresh else find_matching_run(
-                    data_root, provenance.spec_hash(loaded), loaded.spec.seed, catalog)
+                key = (provenance.spec_hash(loaded), loaded.spec.seed)
+                found = None if fresh else find_matching_run(data_root, key[0], key[1], catalog)
                 if found is not None:
                     refs.append(_ref(found.name, found, "reused", entry))
                     tell("reused", loaded.spec.name, found.name)
+                elif key in same:   # the same experiment twice (a sensitivity cell at the suite's
+                    later.append((len(refs), entry, same[key]))  # own reference): run it once
+                    refs.append(None)
                 else:
+                    same[key] = len(todo)
                     todo.append((len(refs), entry, loaded))
                     refs.append(None)
         elif p.suffix.lower() in (".yaml", ".yml") and not (p.is_dir() and (p / store.META).exists()):
@@ -83,8 +89,12 @@ def resolve_runs(items: Sequence[str], data_root: str | os.PathLike, *, override
             tell("given", item, d.name)
     if not refs:
         raise UsageError("nothing to report: give a suite file, spec files or run ids")
-    for i, entry, out_dir in _run_missing(todo, data_root, jobs, tell):
+    ran = _run_missing(todo, data_root, jobs, tell)
+    for i, entry, out_dir in ran:
         refs[i] = _ref(out_dir.name, out_dir, "ran", entry)
+    for i, entry, k in later:
+        out_dir = ran[k][2]
+        refs[i] = _ref(out_dir.name, out_dir, "reused", entry)
     return [r for r in refs if r is not None], first_suite
 
 
