@@ -90,7 +90,7 @@ def register(app: typer.Typer) -> None:
                no_figures: Annotated[bool, typer.Option("--no-figures", help="tables only")] = False,
                jobs: Annotated[int, typer.Option(
                    "-j", "--jobs", min=1, help="run what the suite lacks on this many processes "
-                   "(default: the machine's cores)")] = max(1, os.cpu_count() or 1)) -> None:
+                   "(default: the machine's cores, at most 8)")] = max(1, min(8, os.cpu_count() or 1))) -> None:
         """Compare controllers as in the thesis (Table 4, Fig. 32): run what the suite lacks
         (reusing stored runs of the same spec hash and seed), then write report.md, report.html,
         metrics.csv, metrics.json and the figures into the output folder."""
