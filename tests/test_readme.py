@@ -24,10 +24,11 @@ README = REPO / "README.md"
 SKIP = re.compile(r"^<!--\s*readme:\s*skip\b(.*?)-->\s*$")
 FENCE = re.compile(r"^```(\S*)\s*$")
 #: CPU seconds (user + system, all commands), so that a loaded machine's wall clock does not
-#: count: the README's commands take about 45 CPU s (measured on this 2-core machine; most of it
-#: is the start-up of each command); the limit catches a block that would take minutes, with
-#: room for the CPU-time inflation of a machine shared by many processes
-BUDGET_CPU_S = 90.0
+#: count: the README's commands take about 80 CPU s in a fresh copy (measured on this 2-core
+#: machine, quiet: each command's start-up, and numba compiling the KP and wire kernels once,
+#: since a fresh copy has no numba cache); a fresh CI clone under load measured 100. The limit
+#: catches a block that would take minutes, with room for a machine shared by many processes
+BUDGET_CPU_S = 150.0
 
 
 def readme_blocks(text: str) -> list[tuple[int, str, str | None]]:
