@@ -90,3 +90,9 @@ def test_seeds_start_at_the_specs_own_seed():
     assert seed_list(1, 3) == [1, 2, 3]
     with pytest.raises(UsageError):
         seed_list(1, 0)
+
+
+def test_a_bad_set_key_is_named_by_its_option():
+    with pytest.raises(UsageError) as err:
+        parse_grid(["controller.kp=1,2"], fixed=["controller[=2"])
+    assert err.value.key == "--set controller[=2" and "bad key path" in str(err.value)

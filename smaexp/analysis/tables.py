@@ -296,23 +296,13 @@ def provenance_table(ctx: Context) -> list[Table]:
     return [Table("runs", "Runs behind the numbers", header, rows, note)]
 
 
+# builders in modules of their own (they import Table from here when called)
+from .budget_table import error_budget_table  # noqa: E402
+from .sensitivity import sensitivity_table  # noqa: E402
+from .table3 import table3_table  # noqa: E402
+
 #: the report's tables, in order (see the module docstring)
-def _table3(ctx: Context) -> list[Table]:
-    from .table3 import table3_table
-    return table3_table(ctx)
-
-
-def _budget(ctx: Context) -> list[Table]:
-    from .budget_table import error_budget_table
-    return error_budget_table(ctx)
-
-
-def _sensitivity(ctx: Context) -> list[Table]:
-    from .sensitivity import sensitivity_table
-    return sensitivity_table(ctx)
-
-
 BUILDERS: list[Callable[[Context], list[Table]]] = [
-    sinusoid_table, step_table, _budget, steps_detail_table, _sensitivity, other_tables,
-    identification_table, _table3, provenance_table,
+    sinusoid_table, step_table, error_budget_table, steps_detail_table, sensitivity_table,
+    other_tables, identification_table, table3_table, provenance_table,
 ]

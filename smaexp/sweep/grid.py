@@ -145,9 +145,10 @@ def parse_grid(items: Sequence[str], fixed: Sequence[str] = ()) -> list[Axis]:
     for f in fixed:
         if "=" in f:
             try:
-                seen.setdefault(parse_key_path(f.split("=", 1)[0]), f"--set {f}")
-            except UsageError:
-                pass  # the spec loader reports a bad --set
+                path = parse_key_path(f.split("=", 1)[0])
+            except UsageError as exc:
+                raise UsageError(exc.message, key=f"--set {f}") from None
+            seen.setdefault(path, f"--set {f}")
     for a in axes:
         if a.path in seen:
             raise UsageError(f"{a.name} is also given by {seen[a.path]}", key=f"--grid {a.item}")
