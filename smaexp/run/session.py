@@ -207,7 +207,8 @@ def _execute(loaded, data_root, rerun, on_block, built, flag: StopFlag) -> RunOu
         parquet_rows = parquet.rows_written
         meta.update(status="aborted", end_time=store.now_iso(), n_samples=parquet_rows,
                     interrupt=(result.interrupt if result else None) or flag.signal,
-                    reason=(result.reason if result else "interrupted") + "; cleanup skipped by a second signal")
+                    reason=(result.reason if result else f"interrupted by {flag.signal or 'SIGINT'}")
+                    + "; cleanup skipped by a second signal")
         store.write_meta(run_dir, meta)
         result = result or LoopResult("aborted", meta["reason"], parquet_rows, 0.0)
     except OSError as exc:  # the disk filled or failed while closing: say so in the meta if we can
