@@ -269,7 +269,9 @@ def test_fit_errors_from_the_dataset_match_the_former_per_step_log(tmp_path):
 
 # -- the merge of the parts ------------------------------------------------------------------------
 
-def _sink_with_parts(run_dir, n_rows, part_rows):
+def _sink_with_parts(run_dir, n_rows, part_rows, stream=False):
+    """A sink with ``n_rows`` in parts; without ``stream`` its streamed dataset is dropped, so
+    that its close merges the parts (what `smaexp runs --repair` does)."""
     chans = channels_of("mm", _Plant(), _Ctrl())
     sink = store.ParquetSink(run_dir, part_rows=part_rows, flush_interval_s=1e9)
     sink.open("run-x", chans, {})
@@ -282,6 +284,8 @@ def _sink_with_parts(run_dir, n_rows, part_rows):
                     "temperature": np.full(m, 20.0), "voltage": rng.normal(size=m), "step": steps})
         k += m
     sink.flush()
+    if not stream:
+        sink.discard_stream()
     return sink
 
 

@@ -13,7 +13,11 @@ KP memory layout: ``kappa`` is a full K x K array of which only the upper triang
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from numba import njit, uint64
+
+#: unsigned index steps: with unsigned indices numba adds no negative-index wrap-around to an
+#: array access (and LLVM can vectorize the loops); int64 + uint64 would be a float in numba
+_U1, _U2, _U3, _U4 = np.uint64(1), np.uint64(2), np.uint64(3), np.uint64(4)
 
 _JIT = dict(cache=True, nogil=True)
 
@@ -28,19 +32,21 @@ def _rise_row(kappa, theta, rv, i, K):
     row's sum theta_ij kappa_ij and sum kappa_ij^2 (four interleaved accumulators)."""
     a0 = 0.0; a1 = 0.0; a2 = 0.0; a3 = 0.0
     q0 = 0.0; q1 = 0.0; q2 = 0.0; q3 = 0.0
-    j = i
-    while j + 3 < K:
-        k0 = max(kappa[i, j], rv[j]); k1 = max(kappa[i, j + 1], rv[j + 1])
-        k2 = max(kappa[i, j + 2], rv[j + 2]); k3 = max(kappa[i, j + 3], rv[j + 3])
-        kappa[i, j] = k0; kappa[i, j + 1] = k1; kappa[i, j + 2] = k2; kappa[i, j + 3] = k3
-        a0 += theta[i, j] * k0; a1 += theta[i, j + 1] * k1
-        a2 += theta[i, j + 2] * k2; a3 += theta[i, j + 3] * k3
+    iu = uint64(i)
+    Ku = uint64(K)
+    j = iu
+    while j + _U3 < Ku:
+        k0 = max(kappa[iu, j], rv[j]); k1 = max(kappa[iu, j + _U1], rv[j + _U1])
+        k2 = max(kappa[iu, j + _U2], rv[j + _U2]); k3 = max(kappa[iu, j + _U3], rv[j + _U3])
+        kappa[iu, j] = k0; kappa[iu, j + _U1] = k1; kappa[iu, j + _U2] = k2; kappa[iu, j + _U3] = k3
+        a0 += theta[iu, j] * k0; a1 += theta[iu, j + _U1] * k1
+        a2 += theta[iu, j + _U2] * k2; a3 += theta[iu, j + _U3] * k3
         q0 += k0 * k0; q1 += k1 * k1; q2 += k2 * k2; q3 += k3 * k3
-        j += 4
-    while j < K:
-        k0 = max(kappa[i, j], rv[j]); kappa[i, j] = k0
-        a0 += theta[i, j] * k0; q0 += k0 * k0
-        j += 1
+        j += _U4
+    while j < Ku:
+        k0 = max(kappa[iu, j], rv[j]); kappa[iu, j] = k0
+        a0 += theta[iu, j] * k0; q0 += k0 * k0
+        j += _U1
     return (a0 + a1) + (a2 + a3), (q0 + q1) + (q2 + q3)
 @njit(inline="always", **_JIT)
 def _fall_row(kappa, theta, r, i, K):
@@ -48,19 +54,21 @@ def _fall_row(kappa, theta, r, i, K):
     the row unchanged); returns the row's two sums as :func:`_rise_row`."""
     a0 = 0.0; a1 = 0.0; a2 = 0.0; a3 = 0.0
     q0 = 0.0; q1 = 0.0; q2 = 0.0; q3 = 0.0
-    j = i
-    while j + 3 < K:
-        k0 = min(kappa[i, j], r); k1 = min(kappa[i, j + 1], r)
-        k2 = min(kappa[i, j + 2], r); k3 = min(kappa[i, j + 3], r)
-        kappa[i, j] = k0; kappa[i, j + 1] = k1; kappa[i, j + 2] = k2; kappa[i, j + 3] = k3
-        a0 += theta[i, j] * k0; a1 += theta[i, j + 1] * k1
-        a2 += theta[i, j + 2] * k2; a3 += theta[i, j + 3] * k3
+    iu = uint64(i)
+    Ku = uint64(K)
+    j = iu
+    while j + _U3 < Ku:
+        k0 = min(kappa[iu, j], r); k1 = min(kappa[iu, j + _U1], r)
+        k2 = min(kappa[iu, j + _U2], r); k3 = min(kappa[iu, j + _U3], r)
+        kappa[iu, j] = k0; kappa[iu, j + _U1] = k1; kappa[iu, j + _U2] = k2; kappa[iu, j + _U3] = k3
+        a0 += theta[iu, j] * k0; a1 += theta[iu, j + _U1] * k1
+        a2 += theta[iu, j + _U2] * k2; a3 += theta[iu, j + _U3] * k3
         q0 += k0 * k0; q1 += k1 * k1; q2 += k2 * k2; q3 += k3 * k3
-        j += 4
-    while j < K:
-        k0 = min(kappa[i, j], r); kappa[i, j] = k0
-        a0 += theta[i, j] * k0; q0 += k0 * k0
-        j += 1
+        j += _U4
+    while j < Ku:
+        k0 = min(kappa[iu, j], r); kappa[iu, j] = k0
+        a0 += theta[iu, j] * k0; q0 += k0 * k0
+        j += _U1
     return (a0 + a1) + (a2 + a3), (q0 + q1) + (q2 + q3)
 @njit(inline="always", **_JIT)
 def _kp_advance(kappa, theta, s, inv_a, state, u, rv):
@@ -169,14 +177,18 @@ def _kp_adapt_one(kappa, theta, s, inv_a, state, u, y, dt_gamma, lower, upper, r
     if not np.isfinite(g):
         return e
     K = s.shape[0]
-    # kappa_ii is its row's maximum and every row is non-increasing in j (max with the
-    # non-increasing r(u - s_j), min with a constant keep that), so a row's update stops at its
-    # first zero kappa: those weights stay as they are, already inside their bounds.
-    for i in range(K):
-        for j in range(i, K):
+    # kappa_ii is its row's maximum, so a row whose diagonal is 0 is all zero and is skipped.
+    # Inside a row the update runs over every j without a test (so that LLVM vectorizes it): a
+    # zero kappa_ij adds g * 0 = 0 to a weight already inside its bounds (projected before the
+    # first step), which leaves its value as it is.
+    # (unsigned indices: numba then adds no negative-index wrap-around to each access, and
+    # LLVM vectorizes the row)
+    Ku = uint64(K)
+    for i in range(Ku):
+        if kappa[i, i] == 0.0:
+            continue
+        for j in range(i, Ku):
             k = kappa[i, j]
-            if k == 0.0:
-                break
             t = theta[i, j] + g * k
             lo = lower[i, j]
             hi = upper[i, j]

@@ -13,9 +13,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, uint64
 
-from ..models._kernels import _kp_adapt_one, _kp_advance, _project
+from ..models._kernels import _U1, _U2, _U3, _U4, _kp_adapt_one, _kp_advance, _project
 from ..plants._wire_kernel import P_MAXD, P_PWM, P_VHI, P_VLO, P_VS, S_CUR, S_DISP, S_T, S_XI, wire_step
 from ._loop_kernel import (A_ADAPT, A_COOL, A_DTG, A_EVERY, A_GAIN, A_GHI, A_GLO, A_HIB, A_LEAD,
                            A_RATE, A_RGAIN, A_TAU, A_THI, A_TLO, A_TRACK, A_VHI, A_VLO, A_VS,
@@ -42,14 +42,16 @@ def _probe_rise(src, theta, rv, i, K):
     """Row i's sum theta_ij kappa_ij after a rising sample, as _rise_row computes it (same
     four interleaved accumulators), writing nothing."""
     a0 = 0.0; a1 = 0.0; a2 = 0.0; a3 = 0.0
-    j = i
-    while j + 3 < K:
-        a0 += theta[i, j] * max(src[i, j], rv[j]); a1 += theta[i, j + 1] * max(src[i, j + 1], rv[j + 1])
-        a2 += theta[i, j + 2] * max(src[i, j + 2], rv[j + 2]); a3 += theta[i, j + 3] * max(src[i, j + 3], rv[j + 3])
-        j += 4
-    while j < K:
-        a0 += theta[i, j] * max(src[i, j], rv[j])
-        j += 1
+    iu = uint64(i)
+    Ku = uint64(K)
+    j = iu
+    while j + _U3 < Ku:
+        a0 += theta[iu, j] * max(src[iu, j], rv[j]); a1 += theta[iu, j + _U1] * max(src[iu, j + _U1], rv[j + _U1])
+        a2 += theta[iu, j + _U2] * max(src[iu, j + _U2], rv[j + _U2]); a3 += theta[iu, j + _U3] * max(src[iu, j + _U3], rv[j + _U3])
+        j += _U4
+    while j < Ku:
+        a0 += theta[iu, j] * max(src[iu, j], rv[j])
+        j += _U1
     return (a0 + a1) + (a2 + a3)
 
 
@@ -57,14 +59,16 @@ def _probe_rise(src, theta, rv, i, K):
 def _probe_fall(src, theta, r, i, K):
     """Row i's sum after a falling (or equal, r = 1) sample, as _fall_row, writing nothing."""
     a0 = 0.0; a1 = 0.0; a2 = 0.0; a3 = 0.0
-    j = i
-    while j + 3 < K:
-        a0 += theta[i, j] * min(src[i, j], r); a1 += theta[i, j + 1] * min(src[i, j + 1], r)
-        a2 += theta[i, j + 2] * min(src[i, j + 2], r); a3 += theta[i, j + 3] * min(src[i, j + 3], r)
-        j += 4
-    while j < K:
-        a0 += theta[i, j] * min(src[i, j], r)
-        j += 1
+    iu = uint64(i)
+    Ku = uint64(K)
+    j = iu
+    while j + _U3 < Ku:
+        a0 += theta[iu, j] * min(src[iu, j], r); a1 += theta[iu, j + _U1] * min(src[iu, j + _U1], r)
+        a2 += theta[iu, j + _U2] * min(src[iu, j + _U2], r); a3 += theta[iu, j + _U3] * min(src[iu, j + _U3], r)
+        j += _U4
+    while j < Ku:
+        a0 += theta[iu, j] * min(src[iu, j], r)
+        j += _U1
     return (a0 + a1) + (a2 + a3)
 
 

@@ -196,7 +196,7 @@ def wanted(want: str | None) -> str:
 #: ``auto`` takes the compiled loop from this many steps on: loading it (numba's cache, about
 #: 0.3 s of CPU) costs more than it saves on a shorter run (a Python step of a PID controller
 #: costs about 5 us, of an inverse controller 20-40 us)
-MIN_STEPS = {"pid": 100_000, "inverse": 20_000}
+MIN_STEPS = {"pid": 50_000, "inverse": 20_000}
 
 
 def choose(plant, controller, safety, stop, dt, *, pacer=None, want: str | None = None,

@@ -18,11 +18,13 @@ def _file_mode() -> int:
 _MODE = _file_mode()
 
 
-def atomic_write(path: str | os.PathLike, write: Callable[[str], None]) -> Path:
+def atomic_write(path: str | os.PathLike, write: Callable[[str], None], *, sync: bool = True) -> Path:
     """Write ``path`` through ``write(tmp_path)`` and rename it into place atomically.
 
     The temporary file lives in the same folder (so the rename is atomic on POSIX), is fsynced
-    before the rename, and is removed if ``write`` fails.
+    before the rename (and the folder after it) unless ``sync`` is False, and is removed if
+    ``write`` fails. Without ``sync`` a killed process still leaves either the old file or the
+    whole new one; only a crash of the machine may leave the new name on an incomplete file.
     """
     path = Path(path)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
@@ -30,8 +32,9 @@ def atomic_write(path: str | os.PathLike, write: Callable[[str], None]) -> Path:
     try:
         write(tmp)
         os.chmod(tmp, _MODE)  # mkstemp makes 0600; a dataset is as readable as any file
-        with open(tmp, "rb+") as f:
-            os.fsync(f.fileno())
+        if sync:
+            with open(tmp, "rb+") as f:
+                os.fsync(f.fileno())
         os.replace(tmp, path)
     except BaseException:
         try:
@@ -39,19 +42,21 @@ def atomic_write(path: str | os.PathLike, write: Callable[[str], None]) -> Path:
         except FileNotFoundError:
             pass
         raise
-    _fsync_dir(path.parent)
+    if sync:
+        fsync_dir(path.parent)
     return path
 
 
-def atomic_write_text(path: str | os.PathLike, text: str) -> Path:
+def atomic_write_text(path: str | os.PathLike, text: str, *, sync: bool = True) -> Path:
     def _write(tmp: str) -> None:
         with open(tmp, "w", encoding="utf-8") as f:
             f.write(text)
-    return atomic_write(path, _write)
+    return atomic_write(path, _write, sync=sync)
 
 
-def atomic_write_json(path: str | os.PathLike, data: Any) -> Path:
-    return atomic_write_text(path, json.dumps(data, indent=2, sort_keys=False, default=_json_default) + "\n")
+def atomic_write_json(path: str | os.PathLike, data: Any, *, sync: bool = True) -> Path:
+    return atomic_write_text(path, json.dumps(data, indent=2, sort_keys=False, default=_json_default) + "\n",
+                             sync=sync)
 
 
 def _json_default(obj: Any) -> Any:
@@ -65,7 +70,8 @@ def _json_default(obj: Any) -> Any:
     raise TypeError(f"not JSON serializable: {type(obj).__name__}")
 
 
-def _fsync_dir(folder: Path) -> None:
+def fsync_dir(folder: Path) -> None:
+    """fsync a folder (a rename in it is then on disk); errors are ignored."""
     try:
         fd = os.open(folder, os.O_RDONLY)
     except OSError:

@@ -30,6 +30,8 @@ from .runner import LoopResult, StopFlag, interrupts, run_loop
 #: the metrics' passes over a run's columns share one read of them up to this size (a 600 s run
 #: at 1 kHz: 14 MB); above it, each pass reads the file a row group at a time (memory flat)
 METRICS_CACHE_BYTES = 32 * 2**20
+#: blocks of the compiled loop (16384 rows, about 2 MB each) that may wait for the writer thread
+OFFLOAD_BLOCKS = 8
 
 
 @dataclass
@@ -43,13 +45,24 @@ class RunOutcome:
 def tracking_metrics(source, meta: dict, reference_unit: str, adapting: bool | None = None) -> dict[str, Any]:
     """The ``metrics`` block of a finished run, from its stored dataset (so it matches the file):
     :func:`smaexp.analysis.windows.run_summary_chunks` over the default window of the run's test
-    kind. ``source`` is the run folder (read a row group at a time) or the dataset as an Arrow
-    table (read a record batch at a time): memory does not grow with the run (beyond
+    kind. ``source`` is the run folder (read a row group at a time), the dataset as an Arrow
+    table (read a record batch at a time), or the columns themselves as arrays (the data sink's
+    copies of what it wrote, :attr:`~smaexp.run.dataset.ParquetSink.kept`: the same values in
+    the same chunks, so the same metrics): memory does not grow with the run (beyond
     ``METRICS_CACHE_BYTES``, the columns' one read shared by the passes of a shorter run)."""
     from ..analysis.windows import run_summary_chunks
 
-    wanted = ["t", "reference", meta.get("tracks"), "model_error"]
-    if isinstance(source, pa.Table):
+    wanted = metric_columns(meta)
+    if isinstance(source, dict):  # the columns themselves (ParquetSink.kept): no read at all
+        if len(source.get("t", ())) < 2:
+            return {}
+        cols = [n for n in wanted if n in source]
+        n_rows = len(source["t"])
+        step = store.ROW_GROUP_ROWS  # the file's row groups: the same chunks, the same sums
+
+        def batches():
+            return ({n: source[n][i:i + step] for n in cols} for i in range(0, n_rows, step))
+    elif isinstance(source, pa.Table):
         if source.num_rows < 2:
             return {}
         cols = [n for n in wanted if n and n in source.column_names]
@@ -77,6 +90,11 @@ def tracking_metrics(source, meta: dict, reference_unit: str, adapting: bool | N
     units = {n: (c or {}).get("unit", "") for n, c in (meta.get("columns") or {}).items()}
     return run_summary_chunks(batches, meta, reference_unit=reference_unit, adapting=adapting,
                               model_unit=units.get("model_error") or "degC")
+
+
+def metric_columns(meta: dict) -> list[str]:
+    """The columns :func:`tracking_metrics` reads."""
+    return [n for n in ("t", "reference", meta.get("tracks"), "model_error") if n]
 
 
 def execute(loaded: LoadedSpec, data_root: str | os.PathLike, *, rerun: list[str] | None = None,
@@ -161,7 +179,7 @@ def _execute(loaded, data_root, rerun, on_block, built, flag: StopFlag) -> RunOu
     def heartbeat(sink: store.ParquetSink) -> None:  # (in a worker thread when offloaded)
         meta["heartbeat_unix"] = time.time()
         meta["n_samples"] = sink.rows_written
-        store.write_meta(run_dir, meta)
+        store.write_meta(run_dir, meta, sync=sink.durable)
         if weights is not None:  # the weight records collected since the last flush
             weights.flush()
 
@@ -171,7 +189,12 @@ def _execute(loaded, data_root, rerun, on_block, built, flag: StopFlag) -> RunOu
         if on_block is not None:
             on_block(k, n)
 
-    parquet = store.ParquetSink(run_dir, flush_interval_s=spec.outputs.flush_interval_s, on_flush=heartbeat)
+    pacer = pacer_for(built.plant, spec.dt)  # real-time plants: absolute deadlines, lateness
+    # a live rig's rows cannot be made again: every part is fsynced (a simulation's or a
+    # replay's are made again from the spec, bit for bit)
+    parquet = store.ParquetSink(run_dir, flush_interval_s=spec.outputs.flush_interval_s, on_flush=heartbeat,
+                                durable=pacer is not None, keep=metric_columns(meta),
+                                keep_bytes=METRICS_CACHE_BYTES)
     parquet.open(run_id, built.channels, meta)
     if meta.get("supply_v") is not None:
         parquet.extra_metadata["smaexp.supply_v"] = str(meta["supply_v"])
@@ -184,11 +207,17 @@ def _execute(loaded, data_root, rerun, on_block, built, flag: StopFlag) -> RunOu
         attach(sinks[1])
 
     result: LoopResult | None = None
-    pacer = pacer_for(built.plant, spec.dt)  # real-time plants: absolute deadlines, lateness
     executor, meta["executor"], why = _executor(built, spec, flag, pacer)
     if why is not None:
         meta["executor_reason"] = why
-    offload = OffloadedSink(parquet) if pacer is not None else None  # and no fsync in the loop
+    # the data sink in a worker thread: a live rig's loop never waits for the disk (no fsync in
+    # the loop); the compiled loop (which runs without the GIL) writes the Parquet files on the
+    # second core while it takes the next block's steps
+    offload = None
+    if pacer is not None:
+        offload = OffloadedSink(parquet)
+    elif meta["executor"] == "compiled":
+        offload = OffloadedSink(parquet, max_pending=OFFLOAD_BLOCKS)
     try:
         result = run_loop(reference=built.reference, n_steps=spec.n_steps, dt=spec.dt,
                           plant=built.plant, controller=built.controller, safety=built.safety,
@@ -204,6 +233,7 @@ def _execute(loaded, data_root, rerun, on_block, built, flag: StopFlag) -> RunOu
         _close(run_dir, meta, built, sinks, result, weights, skip_compact=flag.count >= 2)
     except KeyboardInterrupt:
         # a second signal during cleanup: keep what is on disk (parts stay readable), say so
+        parquet.discard_stream()
         parquet_rows = parquet.rows_written
         meta.update(status="aborted", end_time=store.now_iso(), n_samples=parquet_rows,
                     interrupt=(result.interrupt if result else None) or flag.signal,
@@ -213,6 +243,11 @@ def _execute(loaded, data_root, rerun, on_block, built, flag: StopFlag) -> RunOu
         result = result or LoopResult("aborted", meta["reason"], parquet_rows, 0.0)
     except OSError as exc:  # the disk filled or failed while closing: say so in the meta if we can
         reason = f"could not write the run's files ({exc.strerror or exc})"
+        try:  # the rows the sink holds into a part, if the disk takes them now
+            parquet.flush()
+        except OSError:
+            pass
+        parquet.discard_stream()
         meta.update(status="failed", end_time=store.now_iso(), n_samples=parquet.rows_written,
                     reason=(result.reason + "; " if result and result.reason else "") + reason)
         try:
@@ -239,6 +274,7 @@ def _close(run_dir: Path, meta: dict, built: Built, sinks: list, result: LoopRes
         parquet.extra_metadata["smaexp.trip"] = json.dumps(result.trip)
     if skip_compact:  # parts left as they are (a second signal): `smaexp runs --repair` merges them
         parquet.flush()
+        parquet.discard_stream()
         n_samples = store.signals_rows(run_dir)
     else:
         n_samples = parquet.close(result.status)
@@ -268,7 +304,8 @@ def _close(run_dir: Path, meta: dict, built: Built, sinks: list, result: LoopRes
         "artifacts": artifacts or None,
         "heartbeat_unix": time.time(),
     })
-    meta["metrics"] = tracking_metrics(run_dir, meta, built.reference_unit,
+    kept = parquet.kept if not skip_compact else None
+    meta["metrics"] = tracking_metrics(run_dir if kept is None else kept, meta, built.reference_unit,
                                        adapting=getattr(built.controller, "adapt", None))
     store.write_meta(run_dir, meta)
 

@@ -2,9 +2,11 @@
 
 Layout of one run (``<data>/runs/<run_id>/``)::
 
-    signals.parquet     the dataset (written when the run closes, from the parts below)
+    signals.parquet     the dataset (written as the run goes under a hidden temporary name,
+                        .signals.parquet.stream.tmp, and renamed when the run closes)
     signals.parts/      part-NNNNN.parquet, each a complete Parquet file, written while the run
-                        goes (at least once a second of wall time); removed once compacted
+                        goes (at least once a second of wall time): the record of a run that
+                        dies; removed once signals.parquet is in place
     spec.yaml           the resolved spec
     meta.json           identity, status, provenance, timing, metrics (atomic rewrites)
     models/             model files a run produced
@@ -106,8 +108,10 @@ def read_meta(run_dir: Path) -> dict[str, Any]:
         raise DataFileError(f"meta.json is unreadable ({exc})", file=str(path)) from None
 
 
-def write_meta(run_dir: Path, meta: Mapping[str, Any]) -> None:
-    atomic_write_json(Path(run_dir) / META, meta)
+def write_meta(run_dir: Path, meta: Mapping[str, Any], *, sync: bool = True) -> None:
+    """Rewrite meta.json atomically (``sync``: fsynced; a heartbeat of a run whose rows can be
+    made again need not wait for the disk)."""
+    atomic_write_json(Path(run_dir) / META, meta, sync=sync)
 
 
 def _pid_alive(pid: int) -> bool:
@@ -156,6 +160,8 @@ def repair(run_dir: Path) -> dict[str, Any]:
     if status in ("running", "completed") or not (run_dir / PARTS).is_dir():
         raise SmaexpError(f"run is {status} with no parts to merge: nothing to repair", file=str(run_dir))
     new_status = "aborted" if status == "incomplete" else status
+    for stale in run_dir.glob(f".{SIGNALS}.*.tmp"):  # a streamed dataset without its footer
+        stale.unlink(missing_ok=True)
     compact(run_dir, {"smaexp.status": new_status})
     from .artifacts import WEIGHTS_FILE, WEIGHTS_PARTS  # an adaptive controller's weights, if any
     compact(run_dir, parts_dir=WEIGHTS_PARTS, target=WEIGHTS_FILE)

@@ -1,0 +1,171 @@
+"""The dataset written as the run goes (issue 12.2's close): the streamed ``signals.parquet`` is the
+merge of the parts byte for byte in content, a failure keeps every row, a killed run's streamed
+file is removed by the repair, the metrics from the sink's copies are the file's, and parts are
+fsynced only where the rows cannot be made again."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+import pytest
+
+from smaexp.protocols import Channel
+from smaexp.run import dataset, store
+from smaexp.run.session import execute, tracking_metrics
+from smaexp.spec import load_spec
+
+ROOT = Path(__file__).resolve().parents[1]
+THESIS = ROOT / "experiments" / "thesis"
+CHANNELS = [Channel("t", "s", "time", "time"), Channel("reference", "mm", "reference", "r"),
+            Channel("displacement", "mm", "measurement", "d"), Channel("voltage", "V", "command", "v")]
+STREAM_TMP = f".{store.SIGNALS}{dataset._Streamed.SUFFIX}"
+
+
+def _fill(run_dir: Path, n_rows: int, *, stream: bool = True, **kw) -> dataset.ParquetSink:
+    """A sink given ``n_rows`` in blocks of random sizes (parts of 7000 rows)."""
+    sink = dataset.ParquetSink(run_dir, part_rows=7000, flush_interval_s=1e9, **kw)
+    sink.open("run-s", CHANNELS, {})
+    if not stream:
+        sink.discard_stream()
+    rng = np.random.default_rng(3)
+    k = 0
+    while k < n_rows:
+        m = min(int(rng.integers(1, 5000)), n_rows - k)
+        steps = np.arange(k, k + m)
+        sink.write({"t": steps * 1e-3, "reference": rng.normal(size=m), "displacement": rng.normal(size=m),
+                    "voltage": rng.normal(size=m), "step": steps})
+        k += m
+    return sink
+
+
+def test_the_streamed_dataset_is_the_merge_of_the_parts(tmp_path):
+    a, b = tmp_path / "streamed", tmp_path / "merged"
+    a.mkdir(), b.mkdir()
+    sa, sb = _fill(a, 150_000), _fill(b, 150_000, stream=False)
+    for s in (sa, sb):
+        s.extra_metadata["smaexp.trip"] = json.dumps({"channel": "temperature"})
+        assert s.close("aborted") == 150_000
+    fa, fb = pq.ParquetFile(a / store.SIGNALS), pq.ParquetFile(b / store.SIGNALS)
+    groups = [[f.metadata.row_group(i).num_rows for i in range(f.metadata.num_row_groups)] for f in (fa, fb)]
+    assert groups[0] == groups[1] == [65536, 65536, 18928]
+    ta, tb = fa.read(), fb.read()
+    assert ta.equals(tb, check_metadata=True)  # values, schema metadata (status, trip, run id)
+    assert ta.schema.metadata[b"smaexp.status"] == b"aborted"
+    assert pq.read_table(a / store.SIGNALS).schema.equals(tb.schema, check_metadata=True)
+    for f in CHANNELS:
+        assert ta.schema.field(f.name).metadata[b"unit"] == f.unit.encode()
+    assert dict(fa.metadata.metadata) == dict(fb.metadata.metadata)  # the footer's key/value pairs
+    for d in (a, b):
+        assert sorted(p.name for p in d.iterdir()) == [store.SIGNALS]  # no parts, no temporary file
+    assert oct(os.stat(a / store.SIGNALS).st_mode & 0o777) == oct(os.stat(b / store.SIGNALS).st_mode & 0o777)
+
+
+def test_a_failing_stream_keeps_every_row_in_the_parts(tmp_path, monkeypatch):
+    sink = _fill(tmp_path, 30_000)
+    buffered = sink._buffered
+    assert buffered  # rows not yet in a part when the close begins
+
+    def full(self, target, metadata):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(dataset._Streamed, "finish", full)
+    with pytest.raises(OSError):
+        sink.close("completed")
+    assert not (tmp_path / store.SIGNALS).exists() and not (tmp_path / STREAM_TMP).exists()
+    assert store.signals_rows(tmp_path) == 30_000  # the parts hold every row
+    monkeypatch.undo()
+    assert store.compact(tmp_path) == 30_000
+
+
+def test_a_stream_missing_rows_is_not_used(tmp_path):
+    """Rows that reached the parts but not the stream (another writer of the parts): the close
+    merges the parts instead of renaming a dataset that lacks them."""
+    sink = _fill(tmp_path, 20_000)
+    sink._stream.received -= 1
+    assert sink.close("completed") == 20_000
+    assert store.signals_rows(tmp_path) == 20_000 and not (tmp_path / STREAM_TMP).exists()
+
+
+def test_repair_removes_the_streamed_file_of_a_killed_run(tmp_path):
+    out = execute(load_spec(THESIS / "sine_pi.yaml", ["duration=0.3"]), tmp_path / "data")
+    run_dir = out.run_dir
+    want = store.read_signals_table(run_dir)
+    # what a SIGKILL leaves now: the parts, and a streamed file without its footer
+    (run_dir / store.PARTS).mkdir()
+    (run_dir / store.SIGNALS).rename(run_dir / store.PARTS / "part-00000.parquet")
+    (run_dir / STREAM_TMP).write_bytes(b"PAR1 half a row group")
+    assert store.signals_rows(run_dir) == want.num_rows  # readers ignore it
+    meta = store.read_meta(run_dir)
+    meta.update(status="running", process={"pid": 2 ** 22 + 1, "host": meta["process"]["host"]})
+    store.write_meta(run_dir, meta)
+    assert store.repair(run_dir)["n_samples"] == want.num_rows
+    assert sorted(p.name for p in run_dir.iterdir()) == ["meta.json", store.SIGNALS, "spec.yaml"]
+    assert store.read_signals_table(run_dir).equals(want)
+
+
+@pytest.mark.parametrize("spec,executor", [("sine_pi.yaml", "compiled"), ("sine_pi.yaml", "python"),
+                                           ("sine_kp.yaml", "compiled")])
+def test_metrics_from_the_sinks_copies_are_the_files(tmp_path, spec, executor):
+    out = execute(load_spec(THESIS / spec, ["duration=12", f"outputs.executor={executor}"]), tmp_path)
+    assert out.meta["executor"] == executor and out.meta["status"] == "completed"
+    unit = out.meta["columns"]["reference"]["unit"]
+    from_file = tracking_metrics(out.run_dir, out.meta, unit, adapting=out.meta["controller"] == "inverse_kp")
+    assert json.dumps(from_file, sort_keys=True) == json.dumps(out.meta["metrics"], sort_keys=True)
+    assert np.isfinite(out.meta["metrics"]["rms_error"])
+
+
+def test_kept_columns_stop_at_their_budget(tmp_path):
+    small = _fill(tmp_path, 10_000, keep=["t", "displacement"], keep_bytes=8 * 2 * 9_000)
+    assert small.kept is None  # outgrew it: the metrics read the file
+    (tmp_path / "b").mkdir()
+    big = _fill(tmp_path / "b", 10_000, keep=["t", "displacement", "absent"])
+    kept = big.kept
+    assert sorted(kept) == ["displacement", "t"] and kept["t"].size == 10_000
+    big.close("completed")
+    assert np.array_equal(kept["displacement"], pq.read_table(tmp_path / "b" / store.SIGNALS)
+                          .column("displacement").to_numpy())
+
+
+@pytest.mark.parametrize("durable", [True, False])
+def test_parts_are_fsynced_only_when_durable(tmp_path, monkeypatch, durable):
+    synced: list[str] = []
+    real = os.fsync
+
+    def fsync(fd):
+        synced.append(os.readlink(f"/proc/self/fd/{fd}") if os.path.exists(f"/proc/self/fd/{fd}") else "?")
+        return real(fd)
+
+    monkeypatch.setattr(os, "fsync", fsync)
+    sink = _fill(tmp_path, 30_000, durable=durable)
+    sink.flush()
+    part_syncs = [p for p in synced if store.PARTS in p or p.endswith(store.PARTS)]
+    assert (len(part_syncs) >= 4) if durable else (part_syncs == [])
+    synced.clear()
+    sink.close("completed")
+    assert any(p.endswith(STREAM_TMP) for p in synced)  # the dataset itself always is, before its rename
+
+
+def test_an_offloaded_write_failure_fails_the_compiled_run_and_keeps_its_rows(tmp_path, monkeypatch):
+    calls = []
+    real = dataset.ParquetSink.write
+
+    def write(self, block):
+        calls.append(len(block["t"]))
+        if len(calls) == 3:
+            raise OSError(28, "No space left on device")
+        return real(self, block)
+
+    monkeypatch.setattr(dataset.ParquetSink, "write", write)
+    out = execute(load_spec(THESIS / "sine_pi.yaml", ["duration=60", "outputs.executor=compiled"]), tmp_path)
+    assert out.meta["executor"] == "compiled"
+    assert out.meta["status"] == "failed" and "No space left" in out.meta["reason"]
+    assert not (out.run_dir / STREAM_TMP).exists()
+    rows = store.signals_rows(out.run_dir)
+    assert rows == sum(calls[:2]) == out.meta["n_samples"]  # every row the sink received is kept
+    t = store.read_signals_table(out.run_dir).column("t").to_numpy()
+    assert np.array_equal(t, np.arange(rows) * 1e-3)
