@@ -9,7 +9,8 @@ factor end to end, and sweep throughput.
 2. Real-time factor end to end: ``smaexp run SPEC --set duration=D`` in a child process for
    D = 61 and 601 s, ``--repeats`` times each; the factor is 540 s over the difference of the
    median wall times, so start-up (imports, numba's cache, the build) cancels and everything
-   else counts: the loop, the Parquet parts, the merge, the metrics at close. For the PI sine
+   else counts: the loop, the Parquet files (parts and the streamed dataset, written by a
+   worker thread beside the compiled loop), the close and its metrics. For the PI sine
    (``experiments/thesis/sine_pi.yaml``, target >= 1000x) and the adaptive inverse KP
    (``sine_kp.yaml``, target >= 300x), with the compiled executor and with the Python one
    (``--set outputs.executor=...``). The same difference of the children's CPU time (user +

@@ -26,10 +26,13 @@ KP + PI, the oracle, a controller with a viewer attached (the Rerun sink's ``wri
 a real-time pacer, a component whose ``step``/``reset``/``check`` is replaced on the object
 (a test's stand-in: only the Python loop would call it).
 
-Speed (``benchmarks/bench_scale.py``): a PI step costs about 0.3-0.7 us (the wire's truth and
-the safety checks are most of it), an adaptive inverse KP step with K = 19 about 2-4 us (the
-model's advance, the law's update and the command's probe of the advance); around them the run
-path costs the Parquet parts, their merge and the metrics at close.
+Speed (``benchmarks/bench_scale.py``): a PI step costs about 0.5 us (the wire's truth and the
+safety checks are most of it), an adaptive inverse KP step with K = 19 about 2-3 us (the
+model's advance, the law's update and the command's probe of the advance). The kernel runs
+without the GIL, so the session hands the rows to the data sink in a worker thread
+(:class:`smaexp.run.realtime.OffloadedSink`): the Parquet files are encoded on the second core
+while the next block's steps are taken, and the close has no merge to do (the dataset is
+streamed into ``signals.parquet`` as the run goes, :mod:`smaexp.run.dataset`).
 
 How it is chosen: :func:`choose` takes the compiled executor when every component is covered
 and the run is long enough to gain from it (``auto``, the default; :data:`MIN_STEPS`); ``outputs.executor: python`` in a spec, or the environment variable
@@ -195,8 +198,12 @@ def wanted(want: str | None) -> str:
 
 #: ``auto`` takes the compiled loop from this many steps on: loading it (numba's cache, about
 #: 0.3 s of CPU) costs more than it saves on a shorter run (a Python step of a PID controller
-#: costs about 5 us, of an inverse controller 20-40 us)
-MIN_STEPS = {"pid": 50_000, "inverse": 20_000}
+#: costs about 5 us, of an inverse controller 20-40 us). Measured for the PI sine (medians of 5,
+#: whole ``smaexp run`` processes, cache warm): at 61k steps the compiled run took 3.20 s wall,
+#: the Python one 3.29 s, so the two break even near 60k steps. The PID threshold is above that
+#: on purpose: the first compiled run after an install compiles the loop (about a minute), and
+#: the README's first command (the 60 s PI sine, 60k steps) should not wait for it.
+MIN_STEPS = {"pid": 100_000, "inverse": 20_000}
 
 
 def choose(plant, controller, safety, stop, dt, *, pacer=None, want: str | None = None,
