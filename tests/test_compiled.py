@@ -260,3 +260,24 @@ def test_safety_kernel_trips_as_safety():
                 break
             assert py.trip is None
     assert len(seen) >= 12, " | ".join(sorted(seen))
+
+
+def test_a_full_hysteresis_memory_fails_the_run_with_every_row_kept(tmp_path, monkeypatch):
+    """The compiled wire's memory of reversal points is an array (CAPACITY); a run that fills it
+    ends before the push that would raise inside the kernel (which lost the block's rows): it
+    fails saying so, with the rows up to there, bit for bit the Python loop's."""
+    import smaexp.run.compiled as compiled
+    from smaexp.run import store
+
+    monkeypatch.setattr(compiled, "CAPACITY", 5)  # two end points and three reversals
+    spec = ["duration=5", "outputs.executor=compiled"]
+    out = execute(load_spec(THESIS / "sine_pi.yaml", spec), tmp_path / "c")
+    assert out.meta["status"] == "failed" and "hysteresis memory is full (5 reversal points" in out.meta["reason"]
+    got = store.read_signals_table(out.run_dir)
+    assert 0 < got.num_rows == out.meta["n_samples"] < 5000
+    monkeypatch.undo()
+    ref = execute(load_spec(THESIS / "sine_pi.yaml", ["duration=5", "outputs.executor=python"]), tmp_path / "p")
+    assert ref.meta["status"] == "completed"  # the Python wire's memory is a list: no such limit
+    want = store.read_signals_table(ref.run_dir).slice(0, got.num_rows)
+    for name in got.column_names:
+        assert np.array_equal(got.column(name).to_numpy(), want.column(name).to_numpy(), equal_nan=True), name

@@ -16,12 +16,13 @@ import numpy as np
 from numba import njit, uint64
 
 from ..models._kernels import _U1, _U2, _U3, _U4, _kp_adapt_one, _kp_advance, _project
-from ..plants._wire_kernel import P_MAXD, P_PWM, P_VHI, P_VLO, P_VS, S_CUR, S_DISP, S_T, S_XI, wire_step
+from ..plants._wire_kernel import (P_MAXD, P_PWM, P_VHI, P_VLO, P_VS, S_CUR, S_DISP, S_N, S_T, S_XI,
+                                   wire_step)
 from ._loop_kernel import (A_ADAPT, A_COOL, A_DTG, A_EVERY, A_GAIN, A_GHI, A_GLO, A_HIB, A_LEAD,
                            A_RATE, A_RGAIN, A_TAU, A_THI, A_TLO, A_TRACK, A_VHI, A_VLO, A_VS,
                            A_WIRE, B_DD, B_DR, B_DT, B_HASPREV, B_NEXTW, B_PD, B_PR, B_PT, B_TCL,
                            B_TLAST, B_V, B_WB, C_KP, C_OPEN_DUTY, C_OPEN_V, C_PID_D,
-                           C_PID_T, E_INTERRUPT, E_NONE, E_TRIP, G_TRIP, O_CUR, O_D, O_DD, O_DT,
+                           C_PID_T, E_FULL, E_INTERRUPT, E_NONE, E_TRIP, G_TRIP, O_CUR, O_D, O_DD, O_DT,
                            O_DUTY, O_ERR, O_I, O_P, O_PRED, O_RERR, O_T, O_TC, O_TT, O_V, O_XI,
                            R_D, R_I, R_P, _BRANCH_RATE, glo_fit1, glo_predict1, kp_output,
                            log_add, pid_update, safety_check, sensor_read)
@@ -224,7 +225,8 @@ def run_steps(k, m, dt, ref, i0, stop, par, st, mem, sen, sy, zt, zd, zi, mv,
               netp, P0, P1, P2, c0, c1, c2, G, vals, upd, res,
               lg, lgs, wt, wrows, wn, out, o0):
     """Up to ``m`` steps from step ``k`` with the references ``ref[i0:i0 + m]``; rows into
-    ``out[:, o0:]``. Returns (steps taken, end: E_NONE, E_INTERRUPT or E_TRIP). ``stop``: the
+    ``out[:, o0:]``. Returns (steps taken, end: E_NONE, E_INTERRUPT, E_TRIP or E_FULL: the
+    wire's memory of reversal points is full, the step's row is kept and the wire not advanced). ``stop``: the
     stop flag was set before this call (the first step commands 0 V and ends the run)."""
     end = E_NONE
     n = 0
@@ -322,7 +324,11 @@ def run_steps(k, m, dt, ref, i0, stop, par, st, mem, sen, sy, zt, zd, zi, mv,
         if ss[G_TRIP] != 0.0:
             end = E_TRIP
             break
-        # -- the plant
+        # -- the plant (a memory that cannot take one more reversal point ends the block here,
+        # before wire_step would raise and lose the block's rows)
+        if st[S_N] >= mem.shape[0]:
+            end = E_FULL
+            break
         wire_step(par, st, mem, v, dt, False)
         temp = st[S_T]
         disp = st[S_DISP]

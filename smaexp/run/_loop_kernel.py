@@ -56,7 +56,7 @@ R_P, R_I, R_D, R_OUT, R_YPREV, R_HASPREV, R_GAP, R_BUMP, R_HASBUMP = range(9)
 # identification log state
 L_W, L_INVW, L_TLAST = range(3)
 # ends
-E_NONE, E_INTERRUPT, E_TRIP = range(3)
+E_NONE, E_INTERRUPT, E_TRIP, E_FULL = range(4)
 _BRANCH_RATE = 0.2  # mm/s, as smaexp.control.inverse_glomap
 
 

@@ -362,6 +362,10 @@ class CompiledSteps:
             self.end = "interrupt"
         elif end == L.E_TRIP:
             self.end = "trip"
+        elif end == L.E_FULL:  # the rows so far are taken (the run fails with them kept)
+            raise RuntimeError(f"the compiled wire's hysteresis memory is full ({self.mem.shape[0]} "
+                               f"reversal points, smaexp.run.compiled.CAPACITY); "
+                               f"outputs.executor: python has no such limit")
         if self.trip[0] != 0.0 and self.safety.trip is None:
             self._record_trip()
         return n
