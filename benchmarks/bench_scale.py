@@ -12,7 +12,9 @@ factor end to end, and sweep throughput.
    else counts: the loop, the Parquet files (parts and the streamed dataset, written by a
    worker thread beside the compiled loop), the close and its metrics. For the PI sine
    (``experiments/thesis/sine_pi.yaml``, target >= 1000x) and the adaptive inverse KP
-   (``sine_kp.yaml``, target >= 300x), with the compiled executor and with the Python one
+   (``sine_kp.yaml``, K = 19, and the thesis's own settings on the thesis rig,
+   ``thesis-rig/sine_kp_thesis.yaml``, K = 10; target >= 300x), with the compiled executor and
+   with the Python one
    (``--set outputs.executor=...``). The same difference of the children's CPU time (user +
    system) is printed beside it (on a loaded machine it stretches less than wall time), and
    the loop's own factor (meta.json ``loop.real_time_factor``, median of the 601 s runs).
@@ -38,7 +40,12 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 THESIS = ROOT / "experiments" / "thesis"
 SHORT, LONG = 61.0, 601.0
-TARGETS = {"sine_pi": 1000.0, "sine_kp": 300.0}
+#: (label, spec, target): the PI sine, the adaptive inverse KP of the Flexinol suite (K = 19,
+#: wire history, gamma 30) and the thesis's own adaptive KP controller on the thesis rig (K = 10,
+#: gamma 10: Ch. VI-B's settings)
+RUNS = [("sine_pi", THESIS / "sine_pi.yaml", 1000.0),
+        ("sine_kp", THESIS / "sine_kp.yaml", 300.0),
+        ("kp_thesis", ROOT / "experiments" / "thesis-rig" / "sine_kp_thesis.yaml", 300.0)]
 
 
 def _load() -> str:
@@ -69,8 +76,10 @@ def child_run(spec: Path, duration: float, data: Path, *sets: str) -> tuple[floa
 def real_time_factor(spec: Path, executor: str, repeats: int, data: Path) -> dict:
     """Median wall and CPU of the 61 s and 601 s runs and the factor of their difference."""
     child_run(spec, 1.0, data, f"outputs.executor={executor}")  # warm the caches
-    runs = {d: [child_run(spec, d, data, f"outputs.executor={executor}") for _ in range(repeats)]
-            for d in (SHORT, LONG)}
+    runs: dict[float, list] = {SHORT: [], LONG: []}
+    for _ in range(repeats):  # interleaved: a burst of load on a shared machine hits both
+        for d in (SHORT, LONG):
+            runs[d].append(child_run(spec, d, data, f"outputs.executor={executor}"))
     med = {d: (statistics.median(r[0] for r in rs), statistics.median(r[1] for r in rs))
            for d, rs in runs.items()}
     loop = statistics.median(r[3]["loop"]["real_time_factor"] for r in runs[LONG])
@@ -107,10 +116,10 @@ def main() -> None:
               f"{args.repeats} repeats")
         print(f"   {'spec':<9} {'executor':<9} {'61 s wall':>9} {'601 s wall':>10} {'factor':>8} "
               f"{'cpu factor':>10} {'loop only':>9}  target")
-        for name in ("sine_pi", "sine_kp"):
+        for name, spec, goal in RUNS:
             for executor in ("compiled",) + (() if args.no_python else ("python",)):
-                f = real_time_factor(THESIS / f"{name}.yaml", executor, args.repeats, data)
-                target = f">= {TARGETS[name]:g}x" if executor == "compiled" else ""
+                f = real_time_factor(spec, executor, args.repeats, data)
+                target = f">= {goal:g}x" if executor == "compiled" else ""
                 if f["ran"] != executor:
                     raise SystemExit(f"{name}: asked for {executor}, ran {f['ran']}")
                 print(f"   {name:<9} {executor:<9} {f['short'][0]:8.2f}s {f['long'][0]:9.2f}s "

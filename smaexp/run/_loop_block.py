@@ -135,7 +135,7 @@ def _record(cs, cp, t, theta, c0, c1, c2, kind, wt, wrows, wn):
         cs[B_NEXTW] += every
 
 
-@njit(**_JIT)
+@njit(inline="always", **_JIT)
 def _kp_model(cp, t, reference, d, T, dt, theta, blo, bhi, grid, inv_a, kid, sid, kcmd, scmd,
               rv, flat, lg, lgs):
     """InverseKPController._model_step: (T_cmd unclipped, prediction, error). The caller

@@ -144,7 +144,7 @@ def _trip(trip, code, t, value):
     return 0.0
 
 
-@njit(**_JIT)
+@njit(inline="always", **_JIT)
 def safety_check(sf, ss, trip, t, temp, disp, cur, voltage):
     """Safety.check for a plant with a ``current`` channel; a trip sets ``trip``, returns 0."""
     if ss[G_TRIP] != 0.0:
@@ -280,7 +280,7 @@ def kp_output(theta, kappa, flat):
     return np_sum_pairwise(flat, 0, K * K)
 
 
-@njit(**_JIT)
+@njit(inline="always", **_JIT)
 def log_add(lg, lgs, t, e, inside):
     """IdentificationLog.add (rows of ``lg``: sum e^2, count, and the same inside the window)."""
     if t > lgs[L_TLAST]:
