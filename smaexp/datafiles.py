@@ -20,17 +20,23 @@ import io
 import re
 from pathlib import Path
 
+from typing import TYPE_CHECKING
+
 import numpy as np
-import pandas as pd
 
 from .errors import DataFileError
 from .ident.units import is_unit_text
+
+if TYPE_CHECKING:  # pandas is imported where a table is read: a run without one need not pay its
+    import pandas as pd  # import (0.4 s of the start-up of `smaexp run`)
 
 SUFFIXES = {".csv": "csv", ".txt": "csv", ".tsv": "csv", ".parquet": "parquet", ".pq": "parquet",
             ".mat": "mat"}
 
 
 def read_table(path: str | Path) -> pd.DataFrame:
+    import pandas as pd
+
     p = Path(path)
     if not p.exists():
         raise DataFileError("file not found", file=str(p))
@@ -91,6 +97,8 @@ def _is_data(fields: list[str], decimal: str = ".") -> bool:
 
 
 def _timestamps(col: pd.Series) -> np.ndarray | None:
+    import pandas as pd
+
     """Seconds since the first timestamp, if every non-empty cell of ``col`` is one; else None."""
     cells = col.dropna().astype(str).str.strip()
     if cells.empty or not cells.map(lambda c: bool(_STAMP.match(c))).all():
@@ -156,6 +164,8 @@ def _layout(lines: list[str], p: Path) -> tuple[str, str, int, int, list[int]]:
 
 
 def _read_csv(p: Path) -> pd.DataFrame:
+    import pandas as pd
+
     """A delimited text file: preamble lines, a header, optional unit rows, rows of numbers.
 
     The frame's ``attrs`` hold ``line_of_row`` (the 1-based file line of each data row, for
@@ -207,6 +217,8 @@ def _read_csv(p: Path) -> pd.DataFrame:
 
 
 def _read_mat(p: Path) -> pd.DataFrame:
+    import pandas as pd
+
     from scipy.io import loadmat
 
     mat = loadmat(p, squeeze_me=True)

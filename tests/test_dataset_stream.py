@@ -15,7 +15,7 @@ import pyarrow.parquet as pq
 import pytest
 
 from smaexp.protocols import Channel
-from smaexp.run import dataset, store
+from smaexp.run import dataset, store, streamed
 from smaexp.run.session import execute, tracking_metrics
 from smaexp.spec import load_spec
 
@@ -23,7 +23,7 @@ ROOT = Path(__file__).resolve().parents[1]
 THESIS = ROOT / "experiments" / "thesis"
 CHANNELS = [Channel("t", "s", "time", "time"), Channel("reference", "mm", "reference", "r"),
             Channel("displacement", "mm", "measurement", "d"), Channel("voltage", "V", "command", "v")]
-STREAM_TMP = f".{store.SIGNALS}{dataset._Streamed.SUFFIX}"
+STREAM_TMP = f".{store.SIGNALS}{streamed.StreamedDataset.SUFFIX}"
 
 
 def _fill(run_dir: Path, n_rows: int, *, stream: bool = True, **kw) -> dataset.ParquetSink:
@@ -73,7 +73,7 @@ def test_a_failing_stream_keeps_every_row_in_the_parts(tmp_path, monkeypatch):
     def full(self, target, metadata):
         raise OSError(28, "No space left on device")
 
-    monkeypatch.setattr(dataset._Streamed, "finish", full)
+    monkeypatch.setattr(streamed.StreamedDataset, "finish", full)
     with pytest.raises(OSError):
         sink.close("completed")
     assert not (tmp_path / store.SIGNALS).exists() and not (tmp_path / STREAM_TMP).exists()
@@ -169,3 +169,35 @@ def test_an_offloaded_write_failure_fails_the_compiled_run_and_keeps_its_rows(tm
     assert rows == sum(calls[:2]) == out.meta["n_samples"]  # every row the sink received is kept
     t = store.read_signals_table(out.run_dir).column("t").to_numpy()
     assert np.array_equal(t, np.arange(rows) * 1e-3)
+
+
+def test_a_stream_that_fails_mid_run_is_dropped_and_the_parts_merged(tmp_path, monkeypatch):
+    calls = []
+    real = streamed.StreamedDataset._write
+
+    def failing(self, table):
+        calls.append(table.num_rows)
+        if len(calls) == 1:
+            raise OSError(5, "Input/output error")
+        return real(self, table)
+
+    monkeypatch.setattr(streamed.StreamedDataset, "_write", failing)
+    sink = _fill(tmp_path, 150_000)
+    assert sink._stream is None and not (tmp_path / STREAM_TMP).exists()
+    assert sink.close("completed") == 150_000  # merged from the parts
+    t = pq.read_table(tmp_path / store.SIGNALS).column("t").to_numpy()
+    assert np.array_equal(t, np.arange(150_000) * 1e-3)
+
+
+def test_parts_removed_in_the_background_are_gone_after_wait(tmp_path):
+    sink = _fill(tmp_path, 30_000, background_cleanup=True)
+    assert sink.close("completed") == 30_000
+    sink.wait()
+    assert sorted(p.name for p in tmp_path.iterdir()) == [store.SIGNALS]
+    # a run killed while they were being removed: the repair takes the leftover away too
+    (tmp_path / dataset.PARTS_DONE).mkdir()
+    (tmp_path / store.PARTS).mkdir()
+    (tmp_path / store.SIGNALS).rename(tmp_path / store.PARTS / "part-00000.parquet")
+    store.write_meta(tmp_path, {"run_id": "run-s", "status": "failed", "reason": "disk", "columns": {}})
+    assert store.repair(tmp_path)["n_samples"] == 30_000
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["meta.json", store.SIGNALS]

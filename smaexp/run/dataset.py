@@ -2,18 +2,19 @@
 parts into ``signals.parquet``, and reading it back (whole, or a row group at a time).
 
 Why parts: a Parquet file is readable only once its footer is written at close. A run that is
-killed (SIGKILL, a crash, a power cut) must keep what it had, so rows go first into small
-complete part files (``signals.parts/part-NNNNN.parquet``); the readers here read either form,
-and :func:`compact` turns parts into ``signals.parquet`` (at close, or later by
-``smaexp runs --repair``). Memory: the sink holds at most ``part_rows`` rows, the merge one part
-and one row group, :func:`iter_signals` one row group; only :func:`read_signals_table` (and
-:func:`load_signals`) hold the whole run.
+killed (SIGKILL, a crash, a power cut) must keep what it had, so rows go into small complete
+part files (``signals.parts/part-NNNNN.parquet``); the readers here read either form. The same
+rows are streamed into the dataset itself as the run goes (:class:`~smaexp.run.streamed.StreamedDataset`: row groups into
+a hidden temporary file that the close completes and renames), so a run that closes has nothing
+to merge; :func:`compact` turns parts into ``signals.parquet`` where the stream cannot (a
+stream that failed, ``smaexp runs --repair`` of a killed run). Memory: the sink holds at most
+``part_rows`` rows and one row group, the merge one part and one row group,
+:func:`iter_signals` one row group; only :func:`read_signals_table` (and :func:`load_signals`)
+hold the whole run.
 """
 
 from __future__ import annotations
 
-import base64
-import os
 import shutil
 import threading
 import time
@@ -26,10 +27,13 @@ import pyarrow.parquet as pq
 
 from ..errors import DataFileError
 from ..protocols import Channel
-from .files import _MODE, atomic_write, fsync_dir
+from .files import atomic_write
+from .streamed import StreamedDataset
 
 SIGNALS = "signals.parquet"
 PARTS = "signals.parts"
+#: the parts of a closed dataset while a thread removes them (a leftover is removed by the repair)
+PARTS_DONE = ".signals.parts.done"
 #: Parquet writer options of the dataset: no dictionary encoding (float samples rarely repeat:
 #: pyarrow's dictionary attempt made writing 5x slower and the file 10 % larger)
 WRITE_OPTIONS = {"use_dictionary": False}
@@ -47,8 +51,18 @@ def arrow_schema(channels: Sequence[Channel], meta: Mapping[str, str] | None = N
     return pa.schema(fields, metadata={k: str(v) for k, v in (meta or {}).items()})
 
 
+def _f64(a: np.ndarray) -> pa.Array:
+    """A float64 Arrow array over ``a``'s memory (no copy; ``pa.array`` would also import pandas
+    on its first call, 0.4-0.6 s of a run's start-up)."""
+    if a.ndim == 1 and a.flags.c_contiguous:
+        return pa.Array.from_buffers(pa.float64(), len(a), [None, pa.py_buffer(a)])
+    return pa.array(a, type=pa.float64())
+
+
 class ParquetSink:
-    """The data-saving sink. Its errors are never swallowed: they stop the run.
+    """The data-saving sink. Its errors are never swallowed: they stop the run (but for the
+    streamed dataset's: the parts still hold every row, so a failing stream is dropped and the
+    close merges the parts).
 
     Rows arrive in blocks and go two ways:
 
@@ -58,17 +72,18 @@ class ParquetSink:
       be made again), else it is left to the OS (a simulated or replayed run's rows are made
       again, bit for bit, from its spec: a killed process keeps its parts, only a power cut
       may lose them);
-    - **the dataset** itself, written as the run goes (:class:`_Streamed`): whole row groups
+    - **the dataset** itself, written as the run goes (:class:`~smaexp.run.streamed.StreamedDataset`): whole row groups
       into a hidden temporary file that ``close`` completes and renames into
       ``signals.parquet``, so the close merges nothing.
 
     ``keep``: columns held in memory (copies) while they fit in ``keep_bytes``, for the
     metrics at close (:attr:`kept`), so that they need not read the file back.
+    ``background_cleanup``: the parts are removed by a thread after the close (:meth:`wait`).
     """
 
     def __init__(self, run_dir: Path, *, flush_interval_s: float = 1.0, part_rows: int = 200_000,
                  on_flush=None, durable: bool = True, keep: Sequence[str] = (),
-                 keep_bytes: int = 32 * 2**20):
+                 keep_bytes: int = 32 * 2**20, background_cleanup: bool = False):
         self.run_dir = Path(run_dir)
         self.flush_interval_s = flush_interval_s
         self.part_rows = part_rows
@@ -80,6 +95,8 @@ class ParquetSink:
         self.extra_metadata: dict[str, str] = {}
         self._keep = list(keep)
         self._keep_bytes = keep_bytes
+        self.background_cleanup = background_cleanup
+        self._cleanup: threading.Thread | None = None
 
     def open(self, run_id: str, channels: Sequence[Channel], meta: Mapping[str, object]) -> None:
         self.schema = arrow_schema(channels, {"smaexp.run_id": run_id})
@@ -89,7 +106,9 @@ class ParquetSink:
         self._buffered = 0
         self._n_parts = 0
         self._last_flush = time.perf_counter()
-        self._stream: _Streamed | None = _Streamed(self.run_dir, self.schema, sync=True)
+        self._stream: StreamedDataset | None = StreamedDataset(self.run_dir, self.schema, sync=True, name=SIGNALS,
+                                                          row_group_rows=ROW_GROUP_ROWS,
+                                                          write_options=WRITE_OPTIONS)
         self._stream_lock = threading.Lock()
         keep = [n for n in self._keep if n in self.names]
         self._kept: dict[str, list[np.ndarray]] | None = {n: [] for n in keep} if keep else None
@@ -97,12 +116,16 @@ class ParquetSink:
 
     def write(self, block: Mapping[str, np.ndarray]) -> None:
         arrays = [np.asarray(block[n], dtype=np.float64) for n in self.names]
-        table = pa.Table.from_arrays([pa.array(a) for a in arrays], schema=self.schema)
+        table = pa.Table.from_arrays([_f64(a) for a in arrays], schema=self.schema)
         self._tables.append(table)
         self._buffered += table.num_rows
         with self._stream_lock:  # (a writer thread's, against discard_stream from the loop's)
             if self._stream is not None:
-                self._stream.add(table)
+                try:
+                    self._stream.add(table)
+                except Exception:  # noqa: BLE001 - the parts hold every row: the close merges them
+                    self._stream.discard()
+                    self._stream = None
         if self._kept is not None:
             self._keep_columns(dict(zip(self.names, arrays)))
         if self._buffered >= self.part_rows or time.perf_counter() - self._last_flush >= self.flush_interval_s:
@@ -159,7 +182,7 @@ class ParquetSink:
                 self.rows_written = rows
                 self._tables.clear()
                 self._buffered = 0
-                shutil.rmtree(self.run_dir / PARTS, ignore_errors=True)
+                self._remove_parts()
                 return rows
             stream.discard()
         self.flush()
@@ -176,100 +199,37 @@ class ParquetSink:
         atomic_write(target, lambda tmp: pq.write_table(table, tmp))
         return 0
 
+    def _remove_parts(self) -> None:
+        """Remove the parts (the dataset holds their rows); with ``background_cleanup`` in a
+        thread (deleting a few hundred MB of files takes tens of milliseconds the close can
+        spend on the metrics), after renaming them out of the way so that nothing reads them as
+        the run's record; :meth:`wait` joins the thread."""
+        parts = self.run_dir / PARTS
+        done = self.run_dir / PARTS_DONE
+        if not self.background_cleanup:
+            shutil.rmtree(parts, ignore_errors=True)
+            return
+        try:
+            parts.rename(done)
+        except OSError:
+            shutil.rmtree(parts, ignore_errors=True)
+            return
+        self._cleanup = threading.Thread(target=shutil.rmtree, args=(done,), kwargs={"ignore_errors": True},
+                                         daemon=True, name="parts-cleanup")
+        self._cleanup.start()
+
+    def wait(self) -> None:
+        """Wait until the parts of a closed dataset are removed."""
+        cleanup, self._cleanup = self._cleanup, None
+        if cleanup is not None:
+            cleanup.join()
+
     def discard_stream(self) -> None:
         """Drop the streamed file (the run ends without a close: its parts are the record)."""
         with self._stream_lock:
             stream, self._stream = self._stream, None
         if stream is not None:
             stream.discard()
-
-
-class _Streamed:
-    """``signals.parquet`` written as the run goes: rows gathered into row groups of
-    :data:`ROW_GROUP_ROWS` (the last one shorter, as :func:`compact` writes them) and written
-    to ``.signals.parquet.stream.tmp`` beside it; the schema's metadata (status, trip) is
-    stored by :meth:`finish`, which fsyncs the file and renames it into place. With ``sync``
-    a thread fdatasyncs the file after every row group (:class:`_Syncer`), so that the fsync at
-    the end (before the rename: a file that looks complete is complete) has little left to
-    wait for (measured: 0.13 s for a 44 MB dataset without it). A file left
-    by a killed run has no footer and a hidden name; ``smaexp runs --repair`` removes it and
-    merges the parts."""
-
-    SUFFIX = ".stream.tmp"
-
-    def __init__(self, run_dir: Path, schema: pa.Schema, *, sync: bool):
-        self.path = Path(run_dir) / f".{SIGNALS}{self.SUFFIX}"
-        self.schema = schema
-        self.sync = sync
-        self.rows = 0       # written into row groups
-        self.received = 0   # given to add()
-        self._pending: list[pa.Table] = []
-        self._n_pending = 0
-        # the Arrow schema (field units, the run's metadata) is stored at the end, with the
-        # status only known then (pyarrow restores it from the footer's ARROW:schema key)
-        self._writer = pq.ParquetWriter(self.path, schema, store_schema=False, **WRITE_OPTIONS)
-        self._fd = os.open(self.path, os.O_RDONLY)
-        self._syncer: _Syncer | None = _Syncer(self._fd) if sync else None
-
-    def add(self, table: pa.Table) -> None:
-        self.received += table.num_rows
-        self._pending.append(table)
-        self._n_pending += table.num_rows
-        if self._n_pending >= ROW_GROUP_ROWS:
-            merged = pa.concat_tables(self._pending)
-            whole = (self._n_pending // ROW_GROUP_ROWS) * ROW_GROUP_ROWS
-            self._write(merged.slice(0, whole))
-            rest = merged.slice(whole)
-            self._pending, self._n_pending = ([rest] if rest.num_rows else []), rest.num_rows
-
-    def _write(self, table: pa.Table) -> None:
-        self._writer.write_table(table, row_group_size=ROW_GROUP_ROWS)
-        self.rows += table.num_rows
-        if self._syncer is not None:
-            self._syncer.poke()
-
-    def finish(self, target: Path, metadata: Mapping[str, str]) -> int:
-        if self._n_pending:
-            self._write(pa.concat_tables(self._pending))
-            self._pending, self._n_pending = [], 0
-        md = dict(self.schema.metadata or {})
-        md.update({k.encode(): str(v).encode() for k, v in metadata.items()})
-        final = self.schema.with_metadata(md)
-        # as pyarrow itself stores a schema: its metadata as key/value pairs and the whole
-        # (field metadata too) serialized under ARROW:schema
-        self._writer.add_key_value_metadata(
-            {**{k.decode(): v.decode() for k, v in md.items()},
-             "ARROW:schema": base64.b64encode(final.serialize().to_pybytes()).decode()})
-        self._writer.close()
-        try:
-            self._stop_syncer()
-            os.fsync(self._fd)
-        finally:
-            os.close(self._fd)
-        os.chmod(self.path, _MODE)
-        os.replace(self.path, target)
-        fsync_dir(target.parent)
-        return self.rows
-
-    def _stop_syncer(self) -> None:
-        syncer, self._syncer = self._syncer, None
-        if syncer is not None:
-            syncer.stop()
-
-    def discard(self) -> None:
-        try:
-            self._writer.close()
-        except Exception:  # noqa: BLE001 - it is being thrown away
-            pass
-        self._stop_syncer()
-        try:
-            os.close(self._fd)
-        except OSError:
-            pass
-        try:
-            os.unlink(self.path)
-        except FileNotFoundError:
-            pass
 
 
 #: rows per row group of a compacted dataset: 65536 rows of a dozen float64 columns is ~6 MB,
@@ -327,37 +287,6 @@ def compact(run_dir: Path, metadata: Mapping[str, str] | None = None, *,
     atomic_write(run_dir / target, write)
     shutil.rmtree(parts_path, ignore_errors=True)
     return rows
-
-
-class _Syncer:
-    """fdatasync of one file in a thread of its own, once after each :meth:`poke` (pokes that
-    come while it syncs are served by one more sync): the disk's wait is nobody's."""
-
-    def __init__(self, fd: int):
-        self._fd = fd
-        self._poked = threading.Event()
-        self._done = False
-        self._thread = threading.Thread(target=self._work, daemon=True, name="dataset-sync")
-        self._thread.start()
-
-    def _work(self) -> None:
-        while True:
-            self._poked.wait()
-            self._poked.clear()
-            if self._done:
-                return
-            try:
-                os.fdatasync(self._fd)
-            except OSError:  # the final fsync (in the writer's thread) reports a real failure
-                pass
-
-    def poke(self) -> None:
-        self._poked.set()
-
-    def stop(self) -> None:
-        self._done = True
-        self._poked.set()
-        self._thread.join()
 
 
 # ---------------------------------------------------------------------------- reading

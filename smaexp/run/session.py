@@ -194,7 +194,7 @@ def _execute(loaded, data_root, rerun, on_block, built, flag: StopFlag) -> RunOu
     # replay's are made again from the spec, bit for bit)
     parquet = store.ParquetSink(run_dir, flush_interval_s=spec.outputs.flush_interval_s, on_flush=heartbeat,
                                 durable=pacer is not None, keep=metric_columns(meta),
-                                keep_bytes=METRICS_CACHE_BYTES)
+                                keep_bytes=METRICS_CACHE_BYTES, background_cleanup=True)
     parquet.open(run_id, built.channels, meta)
     if meta.get("supply_v") is not None:
         parquet.extra_metadata["smaexp.supply_v"] = str(meta["supply_v"])
@@ -307,6 +307,7 @@ def _close(run_dir: Path, meta: dict, built: Built, sinks: list, result: LoopRes
     kept = parquet.kept if not skip_compact else None
     meta["metrics"] = tracking_metrics(run_dir if kept is None else kept, meta, built.reference_unit,
                                        adapting=getattr(built.controller, "adapt", None))
+    parquet.wait()  # the parts' removal, begun at its close
     store.write_meta(run_dir, meta)
 
 

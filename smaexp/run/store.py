@@ -28,7 +28,7 @@ from pathlib import Path
 from typing import Any, Mapping
 
 from ..errors import DataFileError, RunNotFound, SmaexpError
-from .dataset import (PARTS, ROW_GROUP_ROWS, SIGNALS, ParquetSink, arrow_schema,  # noqa: F401
+from .dataset import (PARTS, PARTS_DONE, ROW_GROUP_ROWS, SIGNALS, ParquetSink, arrow_schema,  # noqa: F401
                       channel_units, compact, iter_signals, load_signals, read_signals_table,
                       signals_rows, signals_schema)
 from .files import atomic_write_json
@@ -162,6 +162,7 @@ def repair(run_dir: Path) -> dict[str, Any]:
     new_status = "aborted" if status == "incomplete" else status
     for stale in run_dir.glob(f".{SIGNALS}.*.tmp"):  # a streamed dataset without its footer
         stale.unlink(missing_ok=True)
+    shutil.rmtree(run_dir / PARTS_DONE, ignore_errors=True)  # parts of a dataset closed already
     compact(run_dir, {"smaexp.status": new_status})
     from .artifacts import WEIGHTS_FILE, WEIGHTS_PARTS  # an adaptive controller's weights, if any
     compact(run_dir, parts_dir=WEIGHTS_PARTS, target=WEIGHTS_FILE)
