@@ -30,6 +30,10 @@ from .runner import LoopResult, StopFlag, interrupts, run_loop
 #: the metrics' passes over a run's columns share one read of them up to this size (a 600 s run
 #: at 1 kHz: 14 MB); above it, each pass reads the file a row group at a time (memory flat)
 METRICS_CACHE_BYTES = 32 * 2**20
+#: the data sink keeps copies of the metrics' columns up to this size (a 601 s run of an inverse
+#: controller at 1 kHz, four columns: 19 MB), so that the metrics need not read the file back; a
+#: longer run's are dropped at this size (what they held adds to its peak memory)
+KEPT_BYTES = 20 * 2**20
 #: blocks of the compiled loop (16384 rows, about 2 MB each) that may wait for the writer thread
 OFFLOAD_BLOCKS = 8
 
@@ -194,7 +198,7 @@ def _execute(loaded, data_root, rerun, on_block, built, flag: StopFlag) -> RunOu
     # replay's are made again from the spec, bit for bit)
     parquet = store.ParquetSink(run_dir, flush_interval_s=spec.outputs.flush_interval_s, on_flush=heartbeat,
                                 durable=pacer is not None, keep=metric_columns(meta),
-                                keep_bytes=METRICS_CACHE_BYTES, background_cleanup=True)
+                                keep_bytes=KEPT_BYTES, background_cleanup=True)
     parquet.open(run_id, built.channels, meta)
     if meta.get("supply_v") is not None:
         parquet.extra_metadata["smaexp.supply_v"] = str(meta["supply_v"])
