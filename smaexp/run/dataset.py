@@ -4,13 +4,13 @@ parts into ``signals.parquet``, and reading it back (whole, or a row group at a 
 Why parts: a Parquet file is readable only once its footer is written at close. A run that is
 killed (SIGKILL, a crash, a power cut) must keep what it had, so rows go into small complete
 part files (``signals.parts/part-NNNNN.parquet``); the readers here read either form. The same
-rows are streamed into the dataset itself as the run goes (:class:`~smaexp.run.streamed.StreamedDataset`: row groups into
-a hidden temporary file that the close completes and renames), so a run that closes has nothing
-to merge; :func:`compact` turns parts into ``signals.parquet`` where the stream cannot (a
-stream that failed, ``smaexp runs --repair`` of a killed run). Memory: the sink holds at most
-``part_rows`` rows and one row group, the merge one part and one row group,
-:func:`iter_signals` one row group; only :func:`read_signals_table` (and :func:`load_signals`)
-hold the whole run.
+rows are streamed into the dataset itself as the run goes
+(:class:`~smaexp.run.streamed.StreamedDataset`: row groups into a hidden temporary file that
+the close completes and renames), so a run that closes has nothing to merge; :func:`compact`
+turns parts into ``signals.parquet`` where the stream cannot (a stream that failed,
+``smaexp runs --repair`` of a killed run). Memory: the sink holds at most ``part_rows`` rows
+and one row group, the merge one part and one row group, :func:`iter_signals` one row group;
+only :func:`read_signals_table` (and :func:`load_signals`) hold the whole run.
 """
 
 from __future__ import annotations
@@ -72,9 +72,10 @@ class ParquetSink:
       be made again), else it is left to the OS (a simulated or replayed run's rows are made
       again, bit for bit, from its spec: a killed process keeps its parts, only a power cut
       may lose them);
-    - **the dataset** itself, written as the run goes (:class:`~smaexp.run.streamed.StreamedDataset`): whole row groups
-      into a hidden temporary file that ``close`` completes and renames into
-      ``signals.parquet``, so the close merges nothing.
+    - **the dataset** itself, written as the run goes
+      (:class:`~smaexp.run.streamed.StreamedDataset`): whole row groups into a hidden
+      temporary file that ``close`` completes and renames into ``signals.parquet``, so the
+      close merges nothing.
 
     ``keep``: columns held in memory (copies) while they fit in ``keep_bytes``, for the
     metrics at close (:attr:`kept`), so that they need not read the file back.
@@ -106,9 +107,9 @@ class ParquetSink:
         self._buffered = 0
         self._n_parts = 0
         self._last_flush = time.perf_counter()
-        self._stream: StreamedDataset | None = StreamedDataset(self.run_dir, self.schema, sync=True, name=SIGNALS,
-                                                          row_group_rows=ROW_GROUP_ROWS,
-                                                          write_options=WRITE_OPTIONS)
+        self._stream: StreamedDataset | None = StreamedDataset(
+            self.run_dir, self.schema, sync=True, name=SIGNALS, row_group_rows=ROW_GROUP_ROWS,
+            write_options=WRITE_OPTIONS)
         self._stream_lock = threading.Lock()
         keep = [n for n in self._keep if n in self.names]
         self._kept: dict[str, list[np.ndarray]] | None = {n: [] for n in keep} if keep else None

@@ -18,13 +18,12 @@ from .files import _MODE, fsync_dir
 class StreamedDataset:
     """``signals.parquet`` written as the run goes: rows gathered into row groups of
     ``row_group_rows`` (the last one shorter, as :func:`smaexp.run.dataset.compact` writes
-    them) and written to ``.signals.parquet.stream.tmp`` beside it; the schema's metadata (status, trip) is
-    stored by :meth:`finish`, which fsyncs the file and renames it into place. With ``sync``
+    them) and written to ``.signals.parquet.stream.tmp`` beside it. :meth:`finish` stores the
+    schema's metadata (status, trip), fsyncs the file and renames it into place. With ``sync``
     a thread fdatasyncs the file after every row group (:class:`_Syncer`), so that the fsync at
     the end (before the rename: a file that looks complete is complete) has little left to
-    wait for (measured: 0.13 s for a 44 MB dataset without it). A file left
-    by a killed run has no footer and a hidden name; ``smaexp runs --repair`` removes it and
-    merges the parts."""
+    wait for (measured: 0.13 s for a 44 MB dataset without it). A file left by a killed run
+    has no footer and a hidden name; ``smaexp runs --repair`` removes it and merges the parts."""
 
     SUFFIX = ".stream.tmp"
 
@@ -78,11 +77,16 @@ class StreamedDataset:
             self._stop_syncer()
             os.fsync(self._fd)
         finally:
-            os.close(self._fd)
+            self._close_fd()
         os.chmod(self.path, _MODE)
         os.replace(self.path, target)
         fsync_dir(target.parent)
         return self.rows
+
+    def _close_fd(self) -> None:
+        fd, self._fd = self._fd, -1  # once only: the number may be another file's afterwards
+        if fd >= 0:
+            os.close(fd)
 
     def _stop_syncer(self) -> None:
         syncer, self._syncer = self._syncer, None
@@ -96,7 +100,7 @@ class StreamedDataset:
             pass
         self._stop_syncer()
         try:
-            os.close(self._fd)
+            self._close_fd()
         except OSError:
             pass
         try:
