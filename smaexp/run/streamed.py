@@ -32,7 +32,6 @@ class StreamedDataset:
         self.path = Path(run_dir) / f".{name}{self.SUFFIX}"
         self.row_group_rows = row_group_rows
         self.schema = schema
-        self.sync = sync
         self.rows = 0       # written into row groups
         self.received = 0   # given to add()
         self._pending: list[pa.Table] = []
