@@ -28,7 +28,7 @@ import pyarrow.parquet as pq
 from ..errors import DataFileError
 from ..protocols import Channel
 from .files import atomic_write
-from .streamed import StreamedDataset
+from .streamed import RowGroups, StreamedDataset
 
 SIGNALS = "signals.parquet"
 PARTS = "signals.parts"
@@ -267,23 +267,18 @@ def compact(run_dir: Path, metadata: Mapping[str, str] | None = None, *,
 
     def write(tmp: str) -> None:
         nonlocal rows
-        pending: list[pa.Table] = []
-        n_pending = 0
+        groups = RowGroups(row_group_rows)
         with pq.ParquetWriter(tmp, schema, **WRITE_OPTIONS) as writer:
-            for part in parts:
-                table = pq.read_table(part)
-                pending.append(table)
-                n_pending += table.num_rows
-                if n_pending >= row_group_rows:
-                    merged = pa.concat_tables(pending)
-                    whole = (n_pending // row_group_rows) * row_group_rows
-                    writer.write_table(merged.slice(0, whole), row_group_size=row_group_rows)
-                    rest = merged.slice(whole)
-                    pending, n_pending = ([rest] if rest.num_rows else []), rest.num_rows
-                    rows += whole
-            if n_pending:
-                writer.write_table(pa.concat_tables(pending), row_group_size=row_group_rows)
-                rows += n_pending
+
+            def put(table: pa.Table | None) -> None:
+                nonlocal rows
+                if table is not None:
+                    writer.write_table(table, row_group_size=row_group_rows)
+                    rows += table.num_rows
+
+            for part in parts:  # one part at a time: memory holds a part and a row group
+                put(groups.add(pq.read_table(part)))
+            put(groups.rest())
 
     atomic_write(run_dir / target, write)
     shutil.rmtree(parts_path, ignore_errors=True)

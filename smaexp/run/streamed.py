@@ -15,6 +15,34 @@ import pyarrow.parquet as pq
 from .files import _MODE, fsync_dir
 
 
+class RowGroups:
+    """Tables gathered into whole row groups of ``size`` rows: :meth:`add` returns the rows
+    that complete whole groups (None if none yet), :meth:`rest` the shorter remainder."""
+
+    def __init__(self, size: int):
+        self.size = size
+        self._pending: list[pa.Table] = []
+        self.n_pending = 0
+
+    def add(self, table: pa.Table) -> pa.Table | None:
+        self._pending.append(table)
+        self.n_pending += table.num_rows
+        if self.n_pending < self.size:
+            return None
+        merged = pa.concat_tables(self._pending)
+        whole = (self.n_pending // self.size) * self.size
+        rest = merged.slice(whole)
+        self._pending, self.n_pending = ([rest] if rest.num_rows else []), rest.num_rows
+        return merged.slice(0, whole)
+
+    def rest(self) -> pa.Table | None:
+        if not self.n_pending:
+            return None
+        out = pa.concat_tables(self._pending)
+        self._pending, self.n_pending = [], 0
+        return out
+
+
 class StreamedDataset:
     """``signals.parquet`` written as the run goes: rows gathered into row groups of
     ``row_group_rows`` (the last one shorter, as :func:`smaexp.run.dataset.compact` writes
@@ -34,8 +62,7 @@ class StreamedDataset:
         self.schema = schema
         self.rows = 0       # written into row groups
         self.received = 0   # given to add()
-        self._pending: list[pa.Table] = []
-        self._n_pending = 0
+        self._groups = RowGroups(row_group_rows)
         # the Arrow schema (field units, the run's metadata) is stored at the end, with the
         # status only known then (pyarrow restores it from the footer's ARROW:schema key)
         self._writer = pq.ParquetWriter(self.path, schema, store_schema=False, **dict(write_options or {}))
@@ -44,14 +71,9 @@ class StreamedDataset:
 
     def add(self, table: pa.Table) -> None:
         self.received += table.num_rows
-        self._pending.append(table)
-        self._n_pending += table.num_rows
-        if self._n_pending >= self.row_group_rows:
-            merged = pa.concat_tables(self._pending)
-            whole = (self._n_pending // self.row_group_rows) * self.row_group_rows
-            self._write(merged.slice(0, whole))
-            rest = merged.slice(whole)
-            self._pending, self._n_pending = ([rest] if rest.num_rows else []), rest.num_rows
+        whole = self._groups.add(table)
+        if whole is not None:
+            self._write(whole)
 
     def _write(self, table: pa.Table) -> None:
         self._writer.write_table(table, row_group_size=self.row_group_rows)
@@ -60,9 +82,9 @@ class StreamedDataset:
             self._syncer.poke()
 
     def finish(self, target: Path, metadata: Mapping[str, str]) -> int:
-        if self._n_pending:
-            self._write(pa.concat_tables(self._pending))
-            self._pending, self._n_pending = [], 0
+        rest = self._groups.rest()
+        if rest is not None:
+            self._write(rest)
         md = dict(self.schema.metadata or {})
         md.update({k.encode(): str(v).encode() for k, v in metadata.items()})
         final = self.schema.with_metadata(md)
