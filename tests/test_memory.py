@@ -395,3 +395,48 @@ def test_repair_merges_parts_left_by_a_killed_run(tmp_path):
     assert pq.read_table(run_dir / "weights.parquet").equals(w)
     assert not (run_dir / "weights.parts").exists()
     assert math.isfinite(out.meta["metrics"]["rms_error"])
+
+
+# -- the close of a long run: metrics from the file, without pandas ---------------------------
+
+@settings(max_examples=60, deadline=None)
+@given(values=st.lists(st.one_of(st.none(), st.floats(allow_nan=False)), max_size=70),
+       cut=st.integers(0, 70), typ=st.sampled_from(["float64", "float32", "int64"]))
+def test_float_values_equal_arrow_to_numpy(values, cut, typ):
+    if typ == "int64":
+        values = [None if v is None else int(max(min(v, 1e15), -1e15)) for v in values]
+    arr = pa.array(values, type=pa.float64()).cast(getattr(pa, typ)())
+    arr = arr.slice(min(cut, len(arr)) // 2, max(0, len(arr) - cut))  # an offset into buffers
+    got = dataset.float_values(arr)
+    want = arr.cast(pa.float64()).to_numpy(zero_copy_only=False)  # the oracle (nulls: NaN)
+    assert got.dtype == np.float64 and len(got) == len(arr)
+    np.testing.assert_array_equal(got, want)
+    assert not got.flags.writeable
+
+
+def test_a_long_runs_close_reads_its_metrics_from_the_file_without_pandas(tmp_path):
+    # the column copies kept for the metrics are capped (KEPT_BYTES): past the cap, a run's
+    # close reads them from the file; pyarrow's to_numpy imported pandas there (45 MB of a
+    # 6000 s run's peak). The cap is lowered in a child so that a 2 s run goes past it; the
+    # metrics must be those of the in-memory path
+    import json
+    import subprocess
+    import sys
+    import textwrap
+
+    code = textwrap.dedent(f"""
+        import json, sys
+        from smaexp.run import session
+        from smaexp.spec import loads_spec
+        spec = {SMALL_SPEC!r}
+        kept = session.execute(loads_spec(spec), {str(tmp_path / "a")!r}).meta["metrics"]
+        session.KEPT_BYTES = 64
+        read = session.execute(loads_spec(spec), {str(tmp_path / "b")!r}).meta["metrics"]
+        print(json.dumps(dict(pandas="pandas" in sys.modules, same=kept == read, rms=read.get("rms_error"))))
+    """)
+    env = dict(os.environ, SMAEXP_EXECUTOR="python")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120)
+    assert out.returncode == 0, out.stderr
+    got = json.loads(out.stdout.strip().splitlines()[-1])
+    assert got["rms"] is not None and got["same"]
+    assert not got["pandas"], "the run imported pandas"

@@ -59,6 +59,26 @@ def _f64(a: np.ndarray) -> pa.Array:
     return pa.array(a, type=pa.float64())
 
 
+def float_values(arr: pa.Array) -> np.ndarray:
+    """A numeric Arrow array as float64 numpy (read-only, over the Arrow memory where it can;
+    nulls read as NaN). Not ``Array.to_numpy``: with pyarrow 2x its first call imports pandas,
+    which the run's close (metrics from the file of a long run) paid with 45 MB of peak memory
+    and half a second."""
+    if arr.type != pa.float64():
+        arr = arr.cast(pa.float64())
+    n = len(arr)
+    bufs = arr.buffers()
+    if n == 0 or bufs[1] is None:
+        out = np.full(n, np.nan)
+    else:
+        out = np.frombuffer(bufs[1], dtype=np.float64, count=n, offset=arr.offset * 8)
+    if arr.null_count and bufs[1] is not None:
+        bits = np.unpackbits(np.frombuffer(bufs[0], dtype=np.uint8), bitorder="little")
+        out = np.where(bits[arr.offset:arr.offset + n].astype(bool), out, np.nan)
+    out.flags.writeable = False
+    return out
+
+
 class ParquetSink:
     """The data-saving sink. Its errors are never swallowed: they stop the run (but for the
     streamed dataset's: the parts still hold every row, so a failing stream is dropped and the
@@ -366,7 +386,7 @@ def iter_signals(run_dir: Path, columns: Sequence[str] | None = None,
             for g in range(f.metadata.num_row_groups):
                 table = f.read_row_group(g, columns=cols)
                 for batch in table.to_batches(max_chunksize=batch_rows):
-                    yield {name: batch.column(i).to_numpy(zero_copy_only=False)
+                    yield {name: float_values(batch.column(i))
                            for i, name in enumerate(batch.schema.names)}
         except (OSError, pa.ArrowException) as exc:
             raise _corrupt(exc, path) from None
