@@ -185,7 +185,7 @@ def test_fallback_and_meta(tmp_path):
     out = execute(load_spec(THESIS / "sine_pi.yaml", ["duration=0.2", "outputs.executor=compiled"]), tmp_path)
     meta = json.loads((out.run_dir / "meta.json").read_text())
     assert meta["executor"] == "compiled" and "executor_reason" not in meta
-    # auto: a short run stays in Python (loading the compiled loop would cost more)
+    # auto: a short run stays in Python (the compiled loop would gain little)
     out = execute(load_spec(THESIS / "sine_pi.yaml", ["duration=0.2"]), tmp_path)
     meta = json.loads((out.run_dir / "meta.json").read_text())
     assert meta["executor"] == "python" and "short run" in meta["executor_reason"]

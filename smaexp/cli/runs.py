@@ -107,7 +107,8 @@ def register(app: typer.Typer) -> None:
         loaded = load_spec(spec, set_ or [])
         progress = Progress(enabled=not quiet and sys.stderr.isatty(), duration_s=loaded.spec.duration)
         try:
-            out = execute(loaded, data, rerun=rerun or [], on_block=progress)
+            out = execute(loaded, data, rerun=rerun or [], on_block=progress,
+                          on_note=lambda line: typer.echo(f"note: {line}", err=True))
         except KeyboardInterrupt:  # before the run started: nothing was recorded
             progress.done()
             typer.echo("interrupted before the run started; nothing recorded", err=True)
@@ -122,7 +123,8 @@ def register(app: typer.Typer) -> None:
         typer.echo(f"dataset  {dataset}  ({m['n_samples']} samples)")
         loop = m.get("loop") or {}
         if loop.get("real_time_factor"):
-            typer.echo(f"loop     {loop['wall_s']:.3f} s wall, {loop['real_time_factor']:.0f}x real time")
+            typer.echo(f"loop     {loop['wall_s']:.3f} s wall, {loop['real_time_factor']:.0f}x real time"
+                       f" ({m.get('executor', 'python')})")
         for line in metrics_lines(m.get("metrics") or {}):
             typer.echo(line)
         for t in _saved_recordings(loaded, rerun or [], out.run_dir):

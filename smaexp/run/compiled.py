@@ -69,7 +69,7 @@ from . import _loop_block, _loop_kernel
 from . import _loop_kernel as L
 from .steps import PythonSteps
 
-__all__ = ["CompiledSteps", "choose", "wanted", "unsupported", "check_cache", "EXECUTORS"]
+__all__ = ["CompiledSteps", "plan", "choose", "wanted", "unsupported", "check_cache", "EXECUTORS"]
 
 EXECUTORS = ("auto", "python", "compiled")
 #: hysteresis memory capacity of the compiled wire (reversal points; the Python plant's is a list)
@@ -197,33 +197,52 @@ def wanted(want: str | None) -> str:
 
 
 #: ``auto`` takes the compiled loop from this many steps on: loading it (numba's cache, about
-#: 0.3 s of CPU) costs more than it saves on a shorter run (a Python step of a PID controller
-#: costs about 5 us, of an inverse controller 20-40 us). Measured for the PI sine (medians of 5,
-#: whole ``smaexp run`` processes, cache warm): at 61k steps the compiled run took 3.20 s wall,
-#: the Python one 3.29 s, so the two break even near 60k steps. The PID threshold is above that
-#: on purpose: the first compiled run after an install compiles the loop (about a minute), and
-#: the README's first command (the 60 s PI sine, 60k steps) should not wait for it.
+#: 0.3 s of CPU) costs about what it saves on a shorter run (a Python step of a PID controller
+#: costs 5-30 us, of an inverse controller 20-60 us, depending on the machine). Measured for the
+#: PI sine (whole ``smaexp run`` processes, cache warm, medians of 3, 2-core machine): 40k steps
+#: 1.44 s compiled against 1.28 s Python, 61k 1.37 s against 1.41 s, 100k 1.40 s against 1.70 s
+#: (on a slower day: 40k 2.53 s against 2.83 s). The PID threshold sits above that break-even
+#: on purpose: a run of 100k steps or more on a fresh install waits for numba's first
+#: compilation of the loop (about a minute, :mod:`smaexp.run.warmup`), and the README's first
+#: command (the 60 s PI sine, 60k steps), which could gain at most a tenth of a second, should
+#: not wait for it.
 MIN_STEPS = {"pid": 100_000, "inverse": 20_000}
+
+
+def plan(plant, controller, safety, *, pacer=None, want: str | None = None,
+         n_steps: int | None = None) -> tuple[str, str | None]:
+    """Which executor a run gets: ``("compiled", None)`` or ``("python", reason)``. ``want``:
+    the spec's ``outputs.executor`` (None/``auto``: the environment's ``SMAEXP_EXECUTOR``, see
+    :func:`wanted`). ``auto`` takes the compiled loop when it covers the run and the run has at
+    least :data:`MIN_STEPS` steps; ``compiled`` on a run it does not cover is a ValueError. The
+    choice depends on the run alone (not on numba's cache: :mod:`smaexp.run.warmup`)."""
+    want = wanted(want)
+    if want == "python":
+        return "python", "asked for the python executor"
+    why = unsupported(plant, controller, safety, pacer)
+    if why is not None:
+        if want == "compiled":
+            raise ValueError(f"the compiled executor cannot run this: {why}")
+        return "python", why
+    if want == "auto" and n_steps is not None:
+        least = MIN_STEPS[kind_of(controller)]
+        if n_steps < least:
+            return "python", f"a short run ({n_steps} steps < {least}): the compiled loop would gain little"
+    return "compiled", None
+
+
+def kind_of(controller) -> str:
+    """``inverse`` or ``pid``: the key of :data:`MIN_STEPS`."""
+    return "inverse" if isinstance(controller, (InverseKPController, InverseGloMapController)) else "pid"
 
 
 def choose(plant, controller, safety, stop, dt, *, pacer=None, want: str | None = None,
            n_steps: int | None = None):
-    """``(executor, name, reason)``: the compiled executor when ``want`` (None or ``auto``:
-    ``SMAEXP_EXECUTOR`` if set, else ``auto``) allows it and every component is covered (and,
-    for ``auto``, a run of ``n_steps`` is long enough to gain: :data:`MIN_STEPS`), else
-    :class:`PythonSteps` and the reason. ``want="compiled"`` raises ``ValueError`` with the
-    reason when the run is not covered."""
-    want = wanted(want)
-    why = "asked for the python executor" if want == "python" else unsupported(plant, controller, safety, pacer)
-    if why is None and want == "auto" and n_steps is not None:
-        least = MIN_STEPS["inverse" if isinstance(controller, (InverseKPController, InverseGloMapController))
-                          else "pid"]
-        if n_steps < least:
-            why = f"a short run ({n_steps} steps < {least}): loading the compiled loop would cost more"
-    if why is None:
+    """The executor of a run (see :func:`plan`): ``(executor, name, reason)``, the reason why
+    the Python loop runs it or None."""
+    name, why = plan(plant, controller, safety, pacer=pacer, want=want, n_steps=n_steps)
+    if name == "compiled":
         return CompiledSteps(plant, controller, safety, stop, dt), "compiled", None
-    if want == "compiled":
-        raise ValueError(f"the compiled executor cannot run this: {why}")
     return PythonSteps(plant, controller, safety, stop, dt, pacer), "python", why
 
 

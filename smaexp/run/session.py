@@ -22,6 +22,7 @@ from ..errors import DataFileError, SmaexpError
 from ..spec import LoadedSpec
 from . import provenance, store
 from .artifacts import WeightsWriter, has_artifacts, write_artifacts
+from .dataset import float_values
 from .files import atomic_write_text
 from .realtime import OffloadedSink, pacer_for
 from .runner import LoopResult, StopFlag, interrupts, run_loop
@@ -73,7 +74,7 @@ def tracking_metrics(source, meta: dict, reference_unit: str, adapting: bool | N
         table = source.select(cols)
 
         def batches():
-            return ({n: b.column(i).to_numpy(zero_copy_only=False) for i, n in enumerate(cols)}
+            return ({n: float_values(b.column(i)) for i, n in enumerate(cols)}
                     for b in table.to_batches(max_chunksize=store.ROW_GROUP_ROWS))
     else:
         if store.signals_rows(source) < 2:
@@ -103,22 +104,26 @@ def metric_columns(meta: dict) -> list[str]:
 
 def execute(loaded: LoadedSpec, data_root: str | os.PathLike, *, rerun: list[str] | None = None,
             on_block: Callable[[int, int], None] | None = None,
-            built: Built | None = None, stop: StopFlag | None = None) -> RunOutcome:
+            built: Built | None = None, stop: StopFlag | None = None,
+            on_note: Callable[[str], None] | None = None) -> RunOutcome:
     """Run ``loaded`` and store it under ``data_root``; see the module docstring.
 
     SIGINT/SIGTERM are caught from the start: before the run folder exists a signal raises
     ``KeyboardInterrupt`` (nothing is left behind); once it exists, the loop ends at its next
     step with 0 V and the run is ``aborted``. ``stop``: a flag the caller may set itself
     (``stop.set("SIGINT")``, e.g. from ``on_block`` or another thread) to end the run exactly
-    as that signal would; a sweep worker stops its run this way (smaexp.sweep).
+    as that signal would; a sweep worker stops its run this way (smaexp.sweep). ``on_note``:
+    called with a line for the user before the run waits for something (numba's first
+    compilation of the compiled loop, :mod:`smaexp.run.warmup`); the line is also in
+    ``meta.json`` as ``executor_note``.
     """
     loaded.data_root = Path(data_root)
     flag = stop if stop is not None else StopFlag()
     with interrupts(flag):
-        return _execute(loaded, data_root, rerun, on_block, built, flag)
+        return _execute(loaded, data_root, rerun, on_block, built, flag, on_note)
 
 
-def _execute(loaded, data_root, rerun, on_block, built, flag: StopFlag) -> RunOutcome:
+def _execute(loaded, data_root, rerun, on_block, built, flag: StopFlag, on_note=None) -> RunOutcome:
     spec = loaded.spec
     targets_spec = list(spec.outputs.rerun) + list(rerun or [])
     viewer = None
@@ -132,6 +137,8 @@ def _execute(loaded, data_root, rerun, on_block, built, flag: StopFlag) -> RunOu
     try:
         built = built or build(loaded)
         _check_executor(loaded, built)
+        pacer = pacer_for(built.plant, spec.dt)  # real-time plants: absolute deadlines, lateness
+        note = _warm_loop(built, spec, pacer, on_note, flag)  # may wait: before the folder exists
         store.prepare_data_root(data_root)
         if flag.signal is not None:
             raise KeyboardInterrupt(flag.signal)
@@ -193,7 +200,6 @@ def _execute(loaded, data_root, rerun, on_block, built, flag: StopFlag) -> RunOu
         if on_block is not None:
             on_block(k, n)
 
-    pacer = pacer_for(built.plant, spec.dt)  # real-time plants: absolute deadlines, lateness
     # a live rig's rows cannot be made again: every part is fsynced (a simulation's or a
     # replay's are made again from the spec, bit for bit)
     parquet = store.ParquetSink(run_dir, flush_interval_s=spec.outputs.flush_interval_s, on_flush=heartbeat,
@@ -214,6 +220,8 @@ def _execute(loaded, data_root, rerun, on_block, built, flag: StopFlag) -> RunOu
     executor, meta["executor"], why = _executor(built, spec, flag, pacer)
     if why is not None:
         meta["executor_reason"] = why
+    if note is not None:  # the compiled loop's first compilation (run.warmup)
+        meta["executor_note"] = note
     # the data sink in a worker thread: a live rig's loop never waits for the disk (no fsync in
     # the loop); the compiled loop (which runs without the GIL) writes the Parquet files on the
     # second core while it takes the next block's steps
@@ -331,6 +339,15 @@ def _executor(built: Built, spec, flag: StopFlag, pacer):
     from .compiled import choose
     return choose(built.plant, built.controller, built.safety, flag, spec.dt, pacer=pacer,
                   want=spec.outputs.executor, n_steps=spec.n_steps)
+
+
+def _warm_loop(built: Built, spec, pacer, say, flag: StopFlag) -> str | None:
+    """numba's first compilation of the compiled loop (:func:`smaexp.run.warmup.prepare`); a
+    signal ends the wait (the caller then ends the run before its folder exists)."""
+    from .warmup import prepare
+    return prepare(built.plant, built.controller, built.safety, pacer=pacer,
+                   want=spec.outputs.executor, n_steps=spec.n_steps, say=say,
+                   cancelled=lambda: flag.signal is not None)
 
 
 def _plant_metadata(plant) -> dict[str, Any]:

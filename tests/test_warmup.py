@@ -1,0 +1,179 @@
+"""The compiled loop's first compilation out of the runs' way (smaexp.run.warmup).
+
+A cold numba cache is a fresh ``NUMBA_CACHE_DIR``, in a child process (numba reads it at
+import). The warm-up's compilation itself (about a minute) is not run here: a started warm-up
+is killed once it holds its lock, and the waiting is tested against a stand-in holding the lock.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import pytest
+
+from smaexp.run import warmup
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def _child(code: str, cache: Path, timeout: float = 120.0) -> dict:
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(cache), SMAEXP_WARMUP="1")
+    env.pop("SMAEXP_EXECUTOR", None)
+    out = subprocess.run([sys.executable, "-c", textwrap.dedent(code)], env=env, cwd=ROOT,
+                         capture_output=True, text=True, timeout=timeout)
+    assert out.returncode == 0, out.stderr
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def _kill_warmup(lock: Path) -> None:
+    pid = int(lock.read_text().split()[0])
+    os.kill(pid, signal.SIGKILL)
+    for _ in range(100):
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            return
+        time.sleep(0.05)
+
+
+_BUILD = """
+        import json, os, time
+        from smaexp.build import build
+        from smaexp.run import warmup
+        from smaexp.spec import load_spec
+        def prep(duration):
+            b = build(load_spec("experiments/thesis/sine_pi.yaml", [f"duration={duration}"]))
+            said = []
+            note = warmup.prepare(b.plant, b.controller, b.safety, n_steps=b.n_steps, say=said.append)
+            return note, said
+"""
+
+
+def test_off_by_the_environment_leaves_the_compilation_to_the_run(monkeypatch):
+    from smaexp.build import build
+    from smaexp.spec import load_spec
+
+    monkeypatch.setenv("SMAEXP_WARMUP", "0")
+    assert not warmup.enabled()
+    b = build(load_spec(ROOT / "experiments" / "thesis" / "sine_pi.yaml", ["duration=600"]))
+    monkeypatch.setattr(warmup, "_spawn", lambda: pytest.fail("a warm-up was started"))
+    assert warmup.prepare(b.plant, b.controller, b.safety, n_steps=b.n_steps) is None
+
+
+def test_a_short_run_on_a_cold_cache_starts_one_background_compilation_nobody_reaps(tmp_path):
+    cache = tmp_path / "numba"
+    got = _child(_BUILD + """
+        cold = warmup.cache_ready()
+        note, said = prep(60)                       # 60k steps: short, the Python loop
+        t0 = time.monotonic()
+        while warmup.running_since() is None and time.monotonic() - t0 < 60:
+            time.sleep(0.05)
+        held = warmup.running_since() is not None
+        note2, _ = prep(60)                         # finds it running: no second warm-up
+        uncovered = warmup.prepare(None, None, None, n_steps=10**6)  # not covered: nothing
+        print(json.dumps(dict(cold=cold, note=note, said=said, held=held, note2=note2,
+                              uncovered=uncovered, me=os.getpid(), lock=str(warmup._lock_path()))))
+    """, cache)
+    lock = Path(got["lock"])
+    try:
+        assert got["cold"] is False
+        assert "in the background" in got["note"] and got["said"] == [got["note"]]
+        assert got["held"], "no warm-up took the lock"
+        assert got["note2"] == got["note"] and got["uncovered"] is None
+        procs = subprocess.run(["pgrep", "-f", "smaexp.run.warmup"], capture_output=True, text=True)
+        pids = [int(p) for p in procs.stdout.split()]
+        mine = int(lock.read_text().split()[0])
+        assert mine in pids
+        assert len([p for p in pids if Path(f"/proc/{p}/environ").exists()
+                    and str(cache).encode() in Path(f"/proc/{p}/environ").read_bytes()]) == 1
+        # its parent is not the run: no run reaps it, so no run's peak memory counts its own
+        ppid = int(next(ln for ln in Path(f"/proc/{mine}/status").read_text().splitlines()
+                        if ln.startswith("PPid:")).split()[1])
+        assert ppid != got["me"]
+    finally:
+        if lock.exists() and lock.read_text().strip():
+            _kill_warmup(lock)
+
+
+_HOLDER = """
+        lock = warmup._lock_path()
+        lock.parent.mkdir(parents=True, exist_ok=True)
+        done = lock.parent / "stand-in-done"
+        # a stand-in warm-up: holds the lock for 3 s, as the real one does while it compiles; the
+        # cache is "warm" once it has written `done` (when the test asks it to)
+        warmup.cache_ready = lambda: done.exists()
+        def hold(finish):
+            p = subprocess.Popen([sys.executable, "-c",
+                "import fcntl, os, sys, time\\n"
+                "f = open(sys.argv[1], 'a+'); fcntl.flock(f, fcntl.LOCK_EX)\\n"
+                "f.seek(0); f.truncate(); f.write(f'{os.getpid()} {time.time()}\\\\n'); f.flush()\\n"
+                "print('held', flush=True); time.sleep(3.0)\\n"
+                "if sys.argv[2] == '1': open(sys.argv[3], 'w').close()\\n",
+                str(lock), "1" if finish else "0", str(done)], stdout=subprocess.PIPE, text=True)
+            assert p.stdout.readline().strip() == "held"
+            return p
+"""
+
+
+def test_a_long_run_on_a_cold_cache_waits_for_the_running_compilation(tmp_path):
+    got = _child(_BUILD + "        import subprocess, sys\n" + _HOLDER + """
+        holder = hold(finish=True)
+        running = warmup.running_since()
+        t0 = time.monotonic()
+        note, said = prep(600)                      # 600k steps: the compiled loop, so wait
+        waited = time.monotonic() - t0
+        holder.wait()
+        print(json.dumps(dict(running=running, note=note, said=said, waited=waited,
+                              after=warmup.running_since())))
+    """, tmp_path / "numba")
+    assert got["running"] is not None and got["running"] < 30
+    assert got["note"].startswith("waited") and "first compilation" in got["note"]
+    assert len(got["said"]) == 1 and "once per install" in got["said"][0]
+    assert 1.0 < got["waited"] < 30
+    assert got["after"] is None
+
+
+def test_a_failed_background_compilation_is_said(tmp_path):
+    got = _child(_BUILD + "        import subprocess, sys\n" + _HOLDER + """
+        holder = hold(finish=False)                 # ends without the cache warm
+        note, _ = prep(600)
+        holder.wait()
+        print(json.dumps(dict(note=note)))
+    """, tmp_path / "numba")
+    assert "did not finish" in got["note"] and "compiled the loop itself" in got["note"]
+
+
+def test_a_warm_cache_is_seen_as_warm():
+    # in this process the compiled loop has been loaded or compiled once it has run
+    from smaexp.build import build
+    from smaexp.run.compiled import CompiledSteps
+    from smaexp.run.runner import StopFlag, run_loop
+    from smaexp.spec import load_spec
+
+    b = build(load_spec(ROOT / "experiments" / "thesis" / "sine_pi.yaml", ["duration=0.01"]))
+    stop = StopFlag()
+    run_loop(reference=b.reference, n_steps=b.n_steps, dt=b.dt, plant=b.plant, controller=b.controller,
+             safety=b.safety, sinks=[], seed=1, stop=stop,
+             executor=CompiledSteps(b.plant, b.controller, b.safety, stop, b.dt))
+    assert warmup.cache_ready() is True
+
+
+def test_a_signal_ends_the_wait(tmp_path):
+    got = _child(_BUILD + "        import subprocess, sys\n" + _HOLDER + """
+        holder = hold(finish=True)
+        b = build(load_spec("experiments/thesis/sine_pi.yaml", ["duration=600"]))
+        t0 = time.monotonic()
+        note = warmup.prepare(b.plant, b.controller, b.safety, n_steps=b.n_steps,
+                              cancelled=lambda: time.monotonic() - t0 > 0.3)
+        waited = time.monotonic() - t0
+        holder.wait()
+        print(json.dumps(dict(note=note, waited=waited)))
+    """, tmp_path / "numba")
+    assert got["note"] is None and got["waited"] < 2.0
