@@ -206,6 +206,22 @@ def test_compiled_on_an_uncovered_run_is_a_spec_error(tmp_path):
     assert not list((tmp_path / "runs").glob("*")) if (tmp_path / "runs").exists() else True
 
 
+@pytest.mark.parametrize("command", [["run"], ["sweep", "--grid", "controller.kp=4,8"]])
+def test_a_bad_smaexp_executor_is_one_line_and_exit_code_2(tmp_path, command):
+    # a typo in the environment variable: a usage error naming it, no traceback, no run folder
+    import os
+    import subprocess
+    import sys
+    env = dict(os.environ, SMAEXP_EXECUTOR="compield")
+    out = subprocess.run([sys.executable, "-m", "smaexp", command[0], str(THESIS / "sine_pi.yaml"),
+                          *command[1:], "--set", "duration=0.1", "--data", str(tmp_path)],
+                         capture_output=True, text=True, env=env, timeout=120)
+    assert out.returncode == 2, out.stderr
+    lines = out.stderr.strip().splitlines()
+    assert len(lines) == 1 and "SMAEXP_EXECUTOR='compield'" in lines[0] and "Traceback" not in out.stderr
+    assert not (tmp_path / "runs").exists() or not list((tmp_path / "runs").iterdir())
+
+
 def test_kp_output_sums_as_numpy():
     """KPMemory.output is ``np.sum(theta * kappa)`` (numpy's pairwise summation): the compiled
     copy must round the same way for every grid size, over several levels of halving."""

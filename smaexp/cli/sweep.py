@@ -111,6 +111,9 @@ def register(app: typer.Typer) -> None:
         their status in the table), 130 when interrupted."""
         from ..sweep import plan_sweep, run_sweep, sortable_columns
 
+        if dask is None:  # the local workers read SMAEXP_EXECUTOR: a typo fails here, not in every run
+            from ..run.compiled import wanted
+            wanted(None)
         plan = plan_sweep(spec, grid or [], fixed=set_ or [], n_seeds=seeds, data_root=data,
                           skip_s=skip, remote=dask is not None)
         if sort not in sortable_columns(plan):

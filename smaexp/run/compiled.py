@@ -60,6 +60,7 @@ from ..control.inverse import InverseKPController
 from ..control.inverse_glomap import InverseGloMapController
 from ..control.open_loop import OpenLoopDuty
 from ..control.pid import DisplacementPID, OpenLoopVoltage, TemperaturePID
+from ..errors import UsageError
 from ..plants import _wire_kernel as W
 from ..plants.sensors import BLOCK
 from ..plants.sma import SimulatedWire
@@ -190,7 +191,10 @@ def wanted(want: str | None) -> str:
     """The executor asked for: ``want``, or for None / ``auto`` the environment's
     ``SMAEXP_EXECUTOR`` (``auto`` if unset)."""
     if want in (None, "auto"):
-        want = os.environ.get("SMAEXP_EXECUTOR") or "auto"
+        env = os.environ.get("SMAEXP_EXECUTOR", "").strip()
+        if env and env not in EXECUTORS:  # a user's typo: one line, exit code 2 (UsageError)
+            raise UsageError(f"SMAEXP_EXECUTOR={env!r}: must be one of {', '.join(EXECUTORS)} (or unset)")
+        want = env or "auto"
     if want not in EXECUTORS:
         raise ValueError(f"executor must be one of {', '.join(EXECUTORS)}, got {want!r}")
     return want
