@@ -61,9 +61,11 @@ def measure(spec: Path, duration: float, data: Path) -> tuple[float, float, int]
     return usage.ru_maxrss / 1024.0, time.perf_counter() - t0, proc.returncode
 
 
-def time_to_start(spec: Path, duration: float, data: Path, timeout_s: float = 60.0) -> float | None:
-    """Seconds from launch until the run's first part file exists; None if not within
-    ``timeout_s``. The run is then stopped with SIGINT (it ends aborted, its rows kept)."""
+def time_to_start(spec: Path, duration: float, data: Path, timeout_s: float = 60.0) -> tuple[float | None, float | None]:
+    """``(started, ended)``: seconds from launch until the run's first part file exists (None
+    if not within ``timeout_s``, or if the run ended first), and until the run ended, when it
+    ended before a part was seen (a short run can finish and remove its parts between two
+    looks). The run is then stopped with SIGINT (it ends aborted, its rows kept)."""
     before = set((data / "runs").glob("*")) if (data / "runs").is_dir() else set()
     t0 = time.perf_counter()
     proc = subprocess.Popen(_cmd(spec, duration, data), cwd=ROOT, stdout=subprocess.DEVNULL,
@@ -76,6 +78,7 @@ def time_to_start(spec: Path, duration: float, data: Path, timeout_s: float = 60
                 started = time.perf_counter() - t0
                 break
             time.sleep(0.02)
+        ended = time.perf_counter() - t0 if started is None and proc.poll() is not None else None
     finally:
         proc.send_signal(signal.SIGINT)
         try:
@@ -83,7 +86,7 @@ def time_to_start(spec: Path, duration: float, data: Path, timeout_s: float = 60
         except subprocess.TimeoutExpired:
             proc.kill()
             proc.wait()
-    return started
+    return started, ended
 
 
 def main() -> None:
@@ -129,9 +132,11 @@ def main() -> None:
                   f"{peaks[86400.0] / peaks[min(durations)]:.3f}")
         if not args.no_start:
             for d in (START_DURATION, 60):
-                s = time_to_start(args.spec, d, data)
-                print(f"start     duration {d:>8g} s: first part on disk after "
-                      + (f"{s:.2f} s" if s is not None else "more than 60 s (did not start)"), flush=True)
+                s, ended = time_to_start(args.spec, d, data)
+                print(f"start     duration {d:>8g} s: "
+                      + (f"first part on disk after {s:.2f} s" if s is not None
+                         else f"ended after {ended:.2f} s, before a part was seen" if ended is not None
+                         else "no part on disk after 60 s (did not start)"), flush=True)
     finally:
         if tmp is not None:
             tmp.cleanup()

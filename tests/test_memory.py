@@ -14,6 +14,7 @@ import os
 import shutil
 import signal
 import tracemalloc
+from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
@@ -374,6 +375,56 @@ def test_weights_stream_in_parts_and_merge_to_the_whole_history(tmp_path):
     (tmp_path / "e").mkdir()
     WeightsWriter(_Drains(t[:0], W[:0]), tmp_path / "e", "run-e").close()  # no record at all
     assert pq.read_table(tmp_path / "e" / "weights.parquet").column_names == ["t", "c0", "c1", "c2"]
+
+
+def test_wide_weights_merge_in_row_groups_bounded_in_bytes(tmp_path, monkeypatch):
+    # KP's weights are 1 + K(K+1)/2 columns (191 for K = 19): row groups of 65536 rows were
+    # 100 MB held by the merge at a long run's close (sine_kp 6000 s: 328 -> 444 MiB peak)
+    monkeypatch.setattr(dataset, "ROW_GROUP_BYTES", 64 * 1024)  # so that a small test shows it
+    n, k = 5000, 190
+    t = np.arange(n) * 0.1
+    W = np.random.default_rng(1).normal(size=(n, k))
+    ctrl = _Drains(t, W)
+    writer = WeightsWriter(ctrl, tmp_path, "run-wide")
+    for _ in range(10):
+        ctrl.record(n // 10)
+        writer.collect()
+        writer.flush()
+    writer.close()
+    f = pq.ParquetFile(tmp_path / "weights.parquet")
+    rows = dataset.rows_per_group(k + 1)
+    assert rows == 1024  # the floor: 64 KiB / (8 B x 191) is 42 rows
+    assert [f.metadata.row_group(g).num_rows for g in range(f.metadata.num_row_groups)] == \
+        [1024] * 4 + [n - 4 * 1024]
+    got = f.read()
+    assert np.array_equal(got.column("t").to_numpy(), t)
+    assert np.array_equal(np.column_stack([got.column(c).to_numpy() for c in got.column_names[1:]]), W)
+    monkeypatch.undo()
+    assert dataset.rows_per_group(191) == 4 * 2**20 // (8 * 191)  # K = 19: 2744 rows, 4 MiB
+    assert dataset.rows_per_group(8) == dataset.ROW_GROUP_ROWS
+
+
+def test_an_inverse_controllers_run_imports_no_pandas(tmp_path):
+    # pyarrow's pa.array and pq.read_table import pandas on their first call: the weights'
+    # table and their merge at the close used them (about 45 MB of peak memory and 0.5 s)
+    import json
+    import subprocess
+    import sys
+    import textwrap
+
+    code = textwrap.dedent(f"""
+        import json, sys
+        from smaexp.run import session
+        from smaexp.spec import load_spec
+        out = session.execute(load_spec("experiments/thesis/sine_kp.yaml", ["duration=3"]), {str(tmp_path)!r})
+        print(json.dumps(dict(pandas="pandas" in sys.modules, weights=out.meta["artifacts"]["weights"])))
+    """)
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120,
+                         cwd=str(Path(__file__).resolve().parents[1]), env=dict(os.environ, SMAEXP_EXECUTOR="python"))
+    assert out.returncode == 0, out.stderr
+    got = json.loads(out.stdout.strip().splitlines()[-1])
+    assert got["weights"] == "weights.parquet"
+    assert not got["pandas"], "the run imported pandas"
 
 
 def test_repair_merges_parts_left_by_a_killed_run(tmp_path):

@@ -74,10 +74,10 @@ class WeightsWriter:
         self._n_parts = 0
 
     def _table(self, t, W, names) -> pa.Table:
-        cols = {"t": pa.array(np.asarray(t, dtype=np.float64), type=pa.float64())}
-        for k, name in enumerate(names):
-            cols[name] = pa.array(W[:, k] if W.size else np.zeros(0), type=pa.float64())
-        return pa.table(cols).replace_schema_metadata(self.metadata)
+        cols = [dataset.f64_array(np.asarray(t, dtype=np.float64))]
+        W = np.asarray(W, dtype=np.float64).reshape(len(cols[0]), len(names))
+        cols += [dataset.f64_array(W[:, k]) for k in range(len(names))]  # (copies: columns of W)
+        return pa.Table.from_arrays(cols, names=["t", *names]).replace_schema_metadata(self.metadata)
 
     def collect(self) -> None:
         if self.streams:
@@ -106,7 +106,9 @@ class WeightsWriter:
         if self.streams:
             self.collect()
             self.flush()
-            if dataset.compact(self.run_dir, parts_dir=WEIGHTS_PARTS, target=WEIGHTS_FILE) is not None:
+            rows = dataset.rows_per_group(1 + len(self.ctrl.weight_names()))  # flat in run length
+            if dataset.compact(self.run_dir, parts_dir=WEIGHTS_PARTS, target=WEIGHTS_FILE,
+                               row_group_rows=rows) is not None:
                 return WEIGHTS_FILE
             names = self.ctrl.weight_names()
             table = self._table(np.zeros(0), np.zeros((0, len(names))), names)

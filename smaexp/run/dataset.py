@@ -51,12 +51,12 @@ def arrow_schema(channels: Sequence[Channel], meta: Mapping[str, str] | None = N
     return pa.schema(fields, metadata={k: str(v) for k, v in (meta or {}).items()})
 
 
-def _f64(a: np.ndarray) -> pa.Array:
-    """A float64 Arrow array over ``a``'s memory (no copy; ``pa.array`` would also import pandas
-    on its first call, 0.4-0.6 s of a run's start-up)."""
-    if a.ndim == 1 and a.flags.c_contiguous:
-        return pa.Array.from_buffers(pa.float64(), len(a), [None, pa.py_buffer(a)])
-    return pa.array(a, type=pa.float64())
+def f64_array(a: np.ndarray) -> pa.Array:
+    """A float64 Arrow array of a 1-d numpy array, over its memory when it is contiguous
+    float64 (else over a contiguous float64 copy). Not ``pa.array``: its first call imports
+    pandas (0.4-0.6 s, and some 45 MB of a run's peak memory)."""
+    a = np.ascontiguousarray(a, dtype=np.float64).reshape(-1)
+    return pa.Array.from_buffers(pa.float64(), len(a), [None, pa.py_buffer(a)])
 
 
 def float_values(arr: pa.Array) -> np.ndarray:
@@ -137,7 +137,7 @@ class ParquetSink:
 
     def write(self, block: Mapping[str, np.ndarray]) -> None:
         arrays = [np.asarray(block[n], dtype=np.float64) for n in self.names]
-        table = pa.Table.from_arrays([_f64(a) for a in arrays], schema=self.schema)
+        table = pa.Table.from_arrays([f64_array(a) for a in arrays], schema=self.schema)
         self._tables.append(table)
         self._buffered += table.num_rows
         with self._stream_lock:  # (a writer thread's, against discard_stream from the loop's)
@@ -256,6 +256,15 @@ class ParquetSink:
 #: rows per row group of a compacted dataset: 65536 rows of a dozen float64 columns is ~6 MB,
 #: the unit that readers (metrics, replay, the viewer) hold in memory at a time
 ROW_GROUP_ROWS = 65536
+#: the bytes of a row group of a wide table (the weights: 1 + K(K+1)/2 columns for KP), whose
+#: row groups of ROW_GROUP_ROWS rows would be some 100 MB that the merge holds in memory
+ROW_GROUP_BYTES = 4 * 2**20
+
+
+def rows_per_group(n_columns: int) -> int:
+    """Rows of a row group of ``n_columns`` float64 columns: ROW_GROUP_ROWS, or fewer so that
+    a group holds at most ROW_GROUP_BYTES (at least 1024 rows)."""
+    return int(min(ROW_GROUP_ROWS, max(1024, ROW_GROUP_BYTES // (8 * max(n_columns, 1)))))
 
 
 def compact(run_dir: Path, metadata: Mapping[str, str] | None = None, *,
@@ -297,7 +306,7 @@ def compact(run_dir: Path, metadata: Mapping[str, str] | None = None, *,
                     rows += table.num_rows
 
             for part in parts:  # one part at a time: memory holds a part and a row group
-                put(groups.add(pq.read_table(part)))
+                put(groups.add(pq.ParquetFile(part).read()))  # (read_table imports pandas)
             put(groups.rest())
 
     atomic_write(run_dir / target, write)

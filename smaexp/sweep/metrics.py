@@ -38,6 +38,8 @@ def error_stats_after(run_dir: Path, tracks: str, skip_s: float, batch_rows: int
     the columns."""
     import pyarrow.parquet as pq
 
+    from ..run.dataset import float_values  # not to_numpy: it imports pandas
+
     n = ignored = 0
     sum_e = sum_e2 = 0.0
     max_e = -math.inf
@@ -47,14 +49,14 @@ def error_stats_after(run_dir: Path, tracks: str, skip_s: float, batch_rows: int
         if not {"t", "reference", tracks} <= set(pf.schema_arrow.names):
             return {}
         for batch in pf.iter_batches(batch_size=batch_rows, columns=["t", "reference", tracks]):
-            t = batch.column(0).to_numpy(zero_copy_only=False)
+            t = float_values(batch.column(0))
             if not len(t):
                 continue
             if t_first is None:
                 t_first = float(t[0])
                 t_start = t_first + skip_s
-            r = batch.column(1).to_numpy(zero_copy_only=False)
-            y = batch.column(2).to_numpy(zero_copy_only=False)
+            r = float_values(batch.column(1))
+            y = float_values(batch.column(2))
             inside = t >= t_start
             ok = inside & np.isfinite(r) & np.isfinite(y)
             e = r[ok] - y[ok]
