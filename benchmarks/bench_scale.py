@@ -5,7 +5,8 @@ factor end to end, and sweep throughput.
                                                [--memory 600,6000]
 
 1. Peak RSS (``ru_maxrss`` of a child ``smaexp run``, as ``bench_memory.py``) of the PI sine
-   for each ``--memory`` duration and the ratio of the longest to the shortest (target <= 1.3).
+   and of the adaptive inverse KP (K = 19: its close also merges 191 weight columns) for each
+   ``--memory`` duration and the ratio of the longest to the shortest (target <= 1.3).
 2. Real-time factor end to end: ``smaexp run SPEC --set duration=D`` in a child process for
    D = 61 and 601 s, ``--repeats`` times each; the factor is 540 s over the difference of the
    median wall times, so start-up (imports, numba's cache, the build) cancels and everything
@@ -103,14 +104,15 @@ def main() -> None:
         data = Path(tmp)
         durations = [float(d) for d in args.memory.split(",") if d]
         if durations:
-            print("\n1. peak RSS of `smaexp run sine_pi.yaml` (compiled executor)")
-            peaks = {}
-            for d in durations:
-                wall, cpu, peak, _ = child_run(THESIS / "sine_pi.yaml", d, data)
-                peaks[d] = peak
-                print(f"   {d:>8g} s   peak {peak:7.1f} MiB   wall {wall:6.2f} s")
-            lo, hi = min(durations), max(durations)
-            print(f"   ratio {hi:g} s / {lo:g} s: {peaks[hi] / peaks[lo]:.3f}  (target <= 1.3)")
+            print("\n1. peak RSS of `smaexp run SPEC` (compiled executor)")
+            for name, spec, _ in RUNS[:2]:  # the PI sine, and the KP run whose close merges 191 weight columns
+                peaks = {}
+                for d in durations:
+                    wall, cpu, peak, _ = child_run(spec, d, data)
+                    peaks[d] = peak
+                    print(f"   {name:<9} {d:>8g} s   peak {peak:7.1f} MiB   wall {wall:6.2f} s")
+                lo, hi = min(durations), max(durations)
+                print(f"   {name:<9} ratio {hi:g} s / {lo:g} s: {peaks[hi] / peaks[lo]:.3f}  (target <= 1.3)")
 
         print(f"\n2. real-time factor end to end: 540 s / (median {LONG:g} s run - median {SHORT:g} s run), "
               f"{args.repeats} repeats")
