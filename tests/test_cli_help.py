@@ -81,3 +81,17 @@ def test_run_summary_says_its_window_and_the_whole_runs(tmp_path, small_spec, ca
     line = next(x for x in out.splitlines() if x.startswith("metrics"))
     assert re.search(r"rms_error [\d.]+ mm, max_error [\d.]+ mm\s+over t = 10-23.99 s \(sinusoid window: first 10 s skipped\)", line)
     assert re.search(r"whole run \(t = 0-23.99 s\): rms_error [\d.]+ mm", out)
+
+
+def test_the_progress_bars_speed_counts_from_the_loops_first_block(monkeypatch, capsys):
+    # a run that waited 40 s (numba's first compilation) before its loop: the bar's speed is
+    # the loop's (here 100 s simulated in 1 s of wall), not diluted by the wait
+    from smaexp.cli import runs
+
+    clock = iter([0.0, 40.0, 41.0])
+    monkeypatch.setattr(runs.time, "perf_counter", lambda: next(clock))
+    p = runs.Progress(enabled=True, duration_s=600.0)  # t0 = 0
+    p(10_000, 600_000)   # the first block, at 40 s: 10 s simulated
+    p(110_000, 600_000)  # 1 s later: 110 s simulated
+    err = capsys.readouterr().err
+    assert "110.0/600.0 s" in err and "100.0x real time" in err

@@ -23,18 +23,22 @@ class Progress:
         self.t0 = time.perf_counter()
         self.last = 0.0
         self.shown = False
+        self.first: tuple[float, float] | None = None  # (time, simulated s) at the first block
 
     def __call__(self, k: int, n: int) -> None:
         if not self.enabled:
             return
         now = time.perf_counter()
-        if now - self.t0 < 1.0 or now - self.last < 0.2:
+        frac = k / n if n else 1.0
+        sim = frac * self.duration_s
+        if self.first is None:  # the speed from the loop's first block on (not the start-up,
+            self.first = (now, sim)  # nor a wait for numba's first compilation)
+        span = now - self.first[0]
+        if now - self.t0 < 1.0 or now - self.last < 0.2 or span <= 0:
             return
         self.last = now
-        frac = k / n if n else 1.0
         bar = "#" * int(30 * frac)
-        sim = frac * self.duration_s
-        speed = sim / (now - self.t0)
+        speed = (sim - self.first[1]) / span
         sys.stderr.write(f"\r[{bar:<30}] {100 * frac:5.1f}%  {sim:7.1f}/{self.duration_s:.1f} s  {speed:6.1f}x real time")
         sys.stderr.flush()
         self.shown = True
