@@ -177,3 +177,23 @@ def test_a_signal_ends_the_wait(tmp_path):
         print(json.dumps(dict(note=note, waited=waited)))
     """, tmp_path / "numba")
     assert got["note"] is None and got["waited"] < 2.0
+
+
+def test_a_sweeps_stop_ends_a_points_wait_and_it_is_not_run(tmp_path):
+    # a sweep worker's stop arrives through on_block, which the wait calls (run_point passes it)
+    got = _child(_BUILD + "        import subprocess, sys\n" + _HOLDER + """
+        from smaexp.run.runner import StopFlag
+        from smaexp.sweep.worker import run_point
+        holder = hold(finish=True)
+        flag, t0 = StopFlag(), time.monotonic()
+        def stopper(k, n):  # what PipeStopper does when the sweep's stop message is there
+            if time.monotonic() - t0 > 0.3 and flag.signal is None:
+                flag.set("SIGINT")
+        row, run_dir = run_point(load_spec("experiments/thesis/sine_pi.yaml", ["duration=600"]),
+                                 str(lock.parent.parent / "data"), None, flag, on_block=stopper)
+        waited = time.monotonic() - t0
+        holder.wait()
+        print(json.dumps(dict(row=row, run_dir=run_dir, waited=waited)))
+    """, tmp_path / "numba")
+    assert got["row"]["status"] == "not run" and got["run_dir"] is None
+    assert got["waited"] < 2.5

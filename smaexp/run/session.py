@@ -105,7 +105,8 @@ def metric_columns(meta: dict) -> list[str]:
 def execute(loaded: LoadedSpec, data_root: str | os.PathLike, *, rerun: list[str] | None = None,
             on_block: Callable[[int, int], None] | None = None,
             built: Built | None = None, stop: StopFlag | None = None,
-            on_note: Callable[[str], None] | None = None) -> RunOutcome:
+            on_note: Callable[[str], None] | None = None,
+            on_wait: Callable[[], None] | None = None) -> RunOutcome:
     """Run ``loaded`` and store it under ``data_root``; see the module docstring.
 
     SIGINT/SIGTERM are caught from the start: before the run folder exists a signal raises
@@ -115,15 +116,18 @@ def execute(loaded: LoadedSpec, data_root: str | os.PathLike, *, rerun: list[str
     as that signal would; a sweep worker stops its run this way (smaexp.sweep). ``on_note``:
     called with a line for the user before the run waits for something (numba's first
     compilation of the compiled loop, :mod:`smaexp.run.warmup`); the line is also in
-    ``meta.json`` as ``executor_note``.
+    ``meta.json`` as ``executor_note``. ``on_wait``: called every tenth of a second while it
+    waits (a sweep worker looks for the sweep's stop there: set ``stop`` and the run ends
+    before it starts, as ``KeyboardInterrupt``).
     """
     loaded.data_root = Path(data_root)
     flag = stop if stop is not None else StopFlag()
     with interrupts(flag):
-        return _execute(loaded, data_root, rerun, on_block, built, flag, on_note)
+        return _execute(loaded, data_root, rerun, on_block, built, flag, on_note, on_wait)
 
 
-def _execute(loaded, data_root, rerun, on_block, built, flag: StopFlag, on_note=None) -> RunOutcome:
+def _execute(loaded, data_root, rerun, on_block, built, flag: StopFlag, on_note=None,
+             on_wait=None) -> RunOutcome:
     spec = loaded.spec
     targets_spec = list(spec.outputs.rerun) + list(rerun or [])
     viewer = None
@@ -138,7 +142,7 @@ def _execute(loaded, data_root, rerun, on_block, built, flag: StopFlag, on_note=
         built = built or build(loaded)
         _check_executor(loaded, built)
         pacer = pacer_for(built.plant, spec.dt)  # real-time plants: absolute deadlines, lateness
-        note = _warm_loop(built, spec, pacer, on_note, flag)  # may wait: before the folder exists
+        note = _warm_loop(built, spec, pacer, on_note, flag, on_wait)  # may wait: before the folder exists
         store.prepare_data_root(data_root)
         if flag.signal is not None:
             raise KeyboardInterrupt(flag.signal)
@@ -341,13 +345,19 @@ def _executor(built: Built, spec, flag: StopFlag, pacer):
                   want=spec.outputs.executor, n_steps=spec.n_steps)
 
 
-def _warm_loop(built: Built, spec, pacer, say, flag: StopFlag) -> str | None:
+def _warm_loop(built: Built, spec, pacer, say, flag: StopFlag, on_wait=None) -> str | None:
     """numba's first compilation of the compiled loop (:func:`smaexp.run.warmup.prepare`); a
-    signal ends the wait (the caller then ends the run before its folder exists)."""
+    signal (or ``on_wait`` setting ``flag``) ends the wait, and the caller then ends the run
+    before its folder exists."""
     from .warmup import prepare
+
+    def cancelled() -> bool:
+        if on_wait is not None and flag.signal is None:
+            on_wait()
+        return flag.signal is not None
+
     return prepare(built.plant, built.controller, built.safety, pacer=pacer,
-                   want=spec.outputs.executor, n_steps=spec.n_steps, say=say,
-                   cancelled=lambda: flag.signal is not None)
+                   want=spec.outputs.executor, n_steps=spec.n_steps, say=say, cancelled=cancelled)
 
 
 def _plant_metadata(plant) -> dict[str, Any]:

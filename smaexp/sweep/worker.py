@@ -30,7 +30,9 @@ def run_point(loaded: LoadedSpec, data_root: str | os.PathLike, skip_s: float | 
     """Run one point into ``data_root``; returns ``(row, run_dir)`` (``run_dir`` None when no
     run folder was made). ``stop``: set it to end the run as a signal would."""
     try:
-        out = execute(loaded, data_root, on_block=on_block, stop=stop)
+        # on_block also while the run waits for numba's first compilation: a stop lands there
+        out = execute(loaded, data_root, on_block=on_block, stop=stop,
+                      on_wait=None if on_block is None else (lambda: on_block(0, 0)))
     except KeyboardInterrupt:
         return not_run_row("not run", "the sweep was stopped before this run started"), None
     except SmaexpError as err:
