@@ -197,3 +197,7 @@ def test_a_sweeps_stop_ends_a_points_wait_and_it_is_not_run(tmp_path):
     """, tmp_path / "numba")
     assert got["row"]["status"] == "not run" and got["run_dir"] is None
     assert got["waited"] < 2.5
+
+
+def test_an_unknown_argument_is_a_usage_line_and_exit_code_2():
+    assert warmup.main(["--now"]) == 2  # nothing compiled, nothing started

@@ -243,8 +243,13 @@ def compile_loop() -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    if (argv if argv is not None else sys.argv[1:]) == ["--detach"]:
+    argv = sys.argv[1:] if argv is None else argv
+    if argv == ["--detach"]:
         return _detach()
+    if argv:
+        print("usage: python -m smaexp.run.warmup   (compiles the compiled loop into numba's cache)",
+              file=sys.stderr)
+        return 2
     path = _lock_path()
     if path is None:
         print("smaexp warm-up: numba has no cache folder here; nothing to do", file=sys.stderr)
