@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from smaexp.build import build
-from smaexp.run.compiled import CompiledSteps, choose, unsupported
+from smaexp.run.compiled import CompiledSteps, choose, plan, unsupported
 from smaexp.run.runner import StopFlag, run_loop
 from smaexp.run.session import execute
 from smaexp.run.steps import PythonSteps
@@ -193,6 +193,11 @@ def test_fallback_and_meta(tmp_path):
     assert name == "python"  # KP + PI stays in Python however long
     pi = build(load_spec(THESIS / "sine_pi.yaml", ["duration=0.2"]))
     assert choose(pi.plant, pi.controller, pi.safety, StopFlag(), pi.dt, n_steps=10**6)[1] == "compiled"
+    # what the warm-up reads: only a covered run too short for auto is "short"
+    assert plan(pi.plant, pi.controller, pi.safety, n_steps=1000).short
+    assert not plan(pi.plant, pi.controller, pi.safety, n_steps=10**6).short
+    assert not plan(pi.plant, pi.controller, pi.safety, want="python", n_steps=1000).short
+    assert not plan(b.plant, b.controller, b.safety, n_steps=1000).short  # KP + PI: not covered
     out = execute(load_spec(THESIS / "sine_pi.yaml", ["duration=0.2", "outputs.executor=python"]), tmp_path)
     meta = json.loads((out.run_dir / "meta.json").read_text())
     assert meta["executor"] == "python" and meta["executor_reason"] == "asked for the python executor"

@@ -19,6 +19,7 @@ from pathlib import Path
 import pytest
 
 from smaexp.run import warmup
+from smaexp.run.compiled import plan
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -47,11 +48,12 @@ _BUILD = """
         import json, os, time
         from smaexp.build import build
         from smaexp.run import warmup
+        from smaexp.run.compiled import Plan, plan
         from smaexp.spec import load_spec
         def prep(duration):
             b = build(load_spec("experiments/thesis/sine_pi.yaml", [f"duration={duration}"]))
             said = []
-            note = warmup.prepare(b.plant, b.controller, b.safety, n_steps=b.n_steps, say=said.append)
+            note = warmup.prepare(plan(b.plant, b.controller, b.safety, n_steps=b.n_steps), say=said.append)
             return note, said
 """
 
@@ -64,7 +66,7 @@ def test_off_by_the_environment_leaves_the_compilation_to_the_run(monkeypatch):
     assert not warmup.enabled()
     b = build(load_spec(ROOT / "experiments" / "thesis" / "sine_pi.yaml", ["duration=600"]))
     monkeypatch.setattr(warmup, "_spawn", lambda: pytest.fail("a warm-up was started"))
-    assert warmup.prepare(b.plant, b.controller, b.safety, n_steps=b.n_steps) is None
+    assert warmup.prepare(plan(b.plant, b.controller, b.safety, n_steps=b.n_steps)) is None
 
 
 def test_a_short_run_on_a_cold_cache_starts_one_background_compilation_nobody_reaps(tmp_path):
@@ -77,7 +79,7 @@ def test_a_short_run_on_a_cold_cache_starts_one_background_compilation_nobody_re
             time.sleep(0.05)
         held = warmup.running_since() is not None
         note2, _ = prep(60)                         # finds it running: no second warm-up
-        uncovered = warmup.prepare(None, None, None, n_steps=10**6)  # not covered: nothing
+        uncovered = warmup.prepare(Plan("python", "plant ReplayPlant is not compiled", False))
         print(json.dumps(dict(cold=cold, note=note, said=said, held=held, note2=note2,
                               uncovered=uncovered, me=os.getpid(), lock=str(warmup._lock_path()))))
     """, cache)
@@ -170,7 +172,7 @@ def test_a_signal_ends_the_wait(tmp_path):
         holder = hold(finish=True)
         b = build(load_spec("experiments/thesis/sine_pi.yaml", ["duration=600"]))
         t0 = time.monotonic()
-        note = warmup.prepare(b.plant, b.controller, b.safety, n_steps=b.n_steps,
+        note = warmup.prepare(plan(b.plant, b.controller, b.safety, n_steps=b.n_steps),
                               cancelled=lambda: time.monotonic() - t0 > 0.3)
         waited = time.monotonic() - t0
         holder.wait()

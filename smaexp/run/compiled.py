@@ -53,6 +53,7 @@ import hashlib
 import math
 import os
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -70,7 +71,7 @@ from . import _loop_block, _loop_kernel
 from . import _loop_kernel as L
 from .steps import PythonSteps
 
-__all__ = ["CompiledSteps", "plan", "choose", "wanted", "unsupported", "check_cache", "EXECUTORS"]
+__all__ = ["CompiledSteps", "Plan", "plan", "executor_for", "choose", "wanted", "unsupported", "check_cache", "EXECUTORS"]
 
 EXECUTORS = ("auto", "python", "compiled")
 #: hysteresis memory capacity of the compiled wire (reversal points; the Python plant's is a list)
@@ -213,26 +214,33 @@ def wanted(want: str | None) -> str:
 MIN_STEPS = {"pid": 100_000, "inverse": 20_000}
 
 
+class Plan(NamedTuple):
+    """Which loop takes a run's steps (:func:`plan`)."""
+    name: str  # "compiled" or "python"
+    why: str | None  # why the Python loop, or None
+    short: bool  # auto, the compiled loop covers the run, but the run is below MIN_STEPS
+
+
 def plan(plant, controller, safety, *, pacer=None, want: str | None = None,
-         n_steps: int | None = None) -> tuple[str, str | None]:
-    """Which executor a run gets: ``("compiled", None)`` or ``("python", reason)``. ``want``:
-    the spec's ``outputs.executor`` (None/``auto``: the environment's ``SMAEXP_EXECUTOR``, see
-    :func:`wanted`). ``auto`` takes the compiled loop when it covers the run and the run has at
-    least :data:`MIN_STEPS` steps; ``compiled`` on a run it does not cover is a ValueError. The
-    choice depends on the run alone (not on numba's cache: :mod:`smaexp.run.warmup`)."""
+         n_steps: int | None = None) -> Plan:
+    """Which executor a run gets. ``want``: the spec's ``outputs.executor`` (None/``auto``: the
+    environment's ``SMAEXP_EXECUTOR``, see :func:`wanted`). ``auto`` takes the compiled loop
+    when it covers the run and the run has at least :data:`MIN_STEPS` steps; ``compiled`` on a
+    run it does not cover is a ValueError. The choice depends on the run alone (not on numba's
+    cache: :mod:`smaexp.run.warmup`)."""
     want = wanted(want)
     if want == "python":
-        return "python", "asked for the python executor"
+        return Plan("python", "asked for the python executor", False)
     why = unsupported(plant, controller, safety, pacer)
     if why is not None:
         if want == "compiled":
             raise ValueError(f"the compiled executor cannot run this: {why}")
-        return "python", why
+        return Plan("python", why, False)
     if want == "auto" and n_steps is not None:
         least = MIN_STEPS[kind_of(controller)]
         if n_steps < least:
-            return "python", f"a short run ({n_steps} steps < {least}): the compiled loop would gain little"
-    return "compiled", None
+            return Plan("python", f"a short run ({n_steps} steps < {least}): the compiled loop would gain little", True)
+    return Plan("compiled", None, False)
 
 
 def kind_of(controller) -> str:
@@ -240,14 +248,19 @@ def kind_of(controller) -> str:
     return "inverse" if isinstance(controller, (InverseKPController, InverseGloMapController)) else "pid"
 
 
+def executor_for(p: Plan, plant, controller, safety, stop, dt, pacer=None):
+    """The executor that :func:`plan` chose."""
+    if p.name == "compiled":
+        return CompiledSteps(plant, controller, safety, stop, dt)
+    return PythonSteps(plant, controller, safety, stop, dt, pacer)
+
+
 def choose(plant, controller, safety, stop, dt, *, pacer=None, want: str | None = None,
            n_steps: int | None = None):
-    """The executor of a run (see :func:`plan`): ``(executor, name, reason)``, the reason why
-    the Python loop runs it or None."""
-    name, why = plan(plant, controller, safety, pacer=pacer, want=want, n_steps=n_steps)
-    if name == "compiled":
-        return CompiledSteps(plant, controller, safety, stop, dt), "compiled", None
-    return PythonSteps(plant, controller, safety, stop, dt, pacer), "python", why
+    """:func:`plan` and :func:`executor_for` in one: ``(executor, name, reason)``, the reason
+    why the Python loop runs it or None."""
+    p = plan(plant, controller, safety, pacer=pacer, want=want, n_steps=n_steps)
+    return executor_for(p, plant, controller, safety, stop, dt, pacer), p.name, p.why
 
 
 # -- the executor -------------------------------------------------------------------------------

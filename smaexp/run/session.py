@@ -140,9 +140,9 @@ def _execute(loaded, data_root, rerun, on_block, built, flag: StopFlag, on_note=
     run_dir = None
     try:
         built = built or build(loaded)
-        _check_executor(loaded, built)
         pacer = pacer_for(built.plant, spec.dt)  # real-time plants: absolute deadlines, lateness
-        note = _warm_loop(built, spec, pacer, on_note, flag, on_wait)  # may wait: before the folder exists
+        planned = _plan_executor(loaded, built, pacer)
+        note = _warm_loop(planned, on_note, flag, on_wait)  # may wait: before the folder exists
         store.prepare_data_root(data_root)
         if flag.signal is not None:
             raise KeyboardInterrupt(flag.signal)
@@ -221,9 +221,11 @@ def _execute(loaded, data_root, rerun, on_block, built, flag: StopFlag, on_note=
         attach(sinks[1])
 
     result: LoopResult | None = None
-    executor, meta["executor"], why = _executor(built, spec, flag, pacer)
-    if why is not None:
-        meta["executor_reason"] = why
+    from .compiled import executor_for
+    executor = executor_for(planned, built.plant, built.controller, built.safety, flag, spec.dt, pacer)
+    meta["executor"] = planned.name
+    if planned.why is not None:
+        meta["executor_reason"] = planned.why
     if note is not None:  # the compiled loop's first compilation (run.warmup)
         meta["executor_note"] = note
     # the data sink in a worker thread: a live rig's loop never waits for the disk (no fsync in
@@ -327,25 +329,21 @@ def _close(run_dir: Path, meta: dict, built: Built, sinks: list, result: LoopRes
     store.write_meta(run_dir, meta)
 
 
-def _check_executor(loaded: LoadedSpec, built: Built) -> None:
-    """``outputs.executor: compiled`` (or ``SMAEXP_EXECUTOR=compiled``) on a run the compiled
-    loop does not cover: an error naming the key, before the run folder exists."""
-    from .compiled import unsupported, wanted
-    if wanted(loaded.spec.outputs.executor) == "compiled":
-        why = unsupported(built.plant, built.controller, built.safety)
-        if why is not None:
-            raise loaded.error(f"the compiled executor cannot run this: {why}", ("outputs", "executor"))
+def _plan_executor(loaded: LoadedSpec, built: Built, pacer):
+    """Who takes the steps (:func:`smaexp.run.compiled.plan`). ``outputs.executor: compiled``
+    (or ``SMAEXP_EXECUTOR=compiled``) on a run the compiled loop does not cover: an error naming
+    the key, before the run folder exists."""
+    from .compiled import plan
+    try:
+        return plan(built.plant, built.controller, built.safety, pacer=pacer,
+                    want=loaded.spec.outputs.executor, n_steps=loaded.spec.n_steps)
+    except SmaexpError:  # a bad SMAEXP_EXECUTOR (UsageError)
+        raise
+    except ValueError as exc:
+        raise loaded.error(str(exc), ("outputs", "executor")) from None
 
 
-def _executor(built: Built, spec, flag: StopFlag, pacer):
-    """Who takes the steps (:func:`smaexp.run.compiled.choose`): (executor, name, reason for
-    Python or None)."""
-    from .compiled import choose
-    return choose(built.plant, built.controller, built.safety, flag, spec.dt, pacer=pacer,
-                  want=spec.outputs.executor, n_steps=spec.n_steps)
-
-
-def _warm_loop(built: Built, spec, pacer, say, flag: StopFlag, on_wait=None) -> str | None:
+def _warm_loop(planned, say, flag: StopFlag, on_wait=None) -> str | None:
     """numba's first compilation of the compiled loop (:func:`smaexp.run.warmup.prepare`); a
     signal (or ``on_wait`` setting ``flag``) ends the wait, and the caller then ends the run
     before its folder exists."""
@@ -356,8 +354,7 @@ def _warm_loop(built: Built, spec, pacer, say, flag: StopFlag, on_wait=None) -> 
             on_wait()
         return flag.signal is not None
 
-    return prepare(built.plant, built.controller, built.safety, pacer=pacer,
-                   want=spec.outputs.executor, n_steps=spec.n_steps, say=say, cancelled=cancelled)
+    return prepare(planned, say=say, cancelled=cancelled)
 
 
 def _plant_metadata(plant) -> dict[str, Any]:

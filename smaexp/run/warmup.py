@@ -153,19 +153,16 @@ def _alive(pid: int) -> bool:
     return True
 
 
-def prepare(plant, controller, safety, *, pacer=None, want: str | None = None,
-            n_steps: int | None = None, say=None, cancelled=None) -> str | None:
-    """Before a run: make numba's cache hold the compiled loop when the run will take it
-    (waiting for a warm-up), or start one in the background when the run is covered but too
-    short for it; see the module docstring. ``say``: called with a line for the user before a
-    wait; ``cancelled``: polled while it waits, True ends the wait (a signal asked the run to
-    stop: the caller ends it before it starts). Returns a note for the run's ``meta.json``, or
-    None: nothing to say (a warm cache, an uncovered run, ``SMAEXP_WARMUP=0``, a cache this
-    cannot read, or a cancelled wait)."""
-    from .compiled import plan, unsupported, wanted
-
-    name, _ = plan(plant, controller, safety, pacer=pacer, want=want, n_steps=n_steps)
-    if name == "python" and (wanted(want) != "auto" or unsupported(plant, controller, safety, pacer)):
+def prepare(plan, *, say=None, cancelled=None) -> str | None:
+    """Before a run whose executor is ``plan`` (:func:`smaexp.run.compiled.plan`): make numba's
+    cache hold the compiled loop when the run takes it (waiting for a warm-up), or start one in
+    the background when the run is covered but too short for it; see the module docstring.
+    ``say``: called with a line for the user before a wait; ``cancelled``: polled while it
+    waits, True ends the wait (a signal asked the run to stop: the caller ends it before it
+    starts). Returns a note for the run's ``meta.json``, or None: nothing to say (a warm cache,
+    an uncovered run, ``SMAEXP_WARMUP=0``, a cache this cannot read, or a cancelled wait)."""
+    name = plan.name
+    if name == "python" and not plan.short:
         return None
     if not enabled() or cache_ready() is not False:
         return None
