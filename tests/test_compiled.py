@@ -243,12 +243,12 @@ def test_a_bad_smaexp_executor_is_one_line_and_exit_code_2(tmp_path, command):
 def test_kp_output_sums_as_numpy():
     """KPMemory.output is ``np.sum(theta * kappa)`` (numpy's pairwise summation): the compiled
     copy must round the same way for every grid size, over several levels of halving."""
-    from smaexp.compiled._loop_kernel import kp_output
+    from smaexp.compiled._loop_kernel import PAIRWISE_SCRATCH, kp_output
     rng = np.random.default_rng(0)
-    for K in (2, 3, 8, 11, 12, 19, 23, 40):
+    for K in (2, 3, 8, 11, 12, 19, 23, 40, 64, 100):
         theta = rng.standard_normal((K, K)) * 10.0 ** rng.uniform(-3, 3, (K, K))
         kappa = rng.uniform(0, 1, (K, K))
-        assert kp_output(theta, kappa, np.empty(K * K)) == float(np.sum(theta * kappa))
+        assert kp_output(theta, kappa, np.empty(K * K + PAIRWISE_SCRATCH)) == float(np.sum(theta * kappa))
 
 
 def test_safety_kernel_trips_as_safety():

@@ -101,18 +101,22 @@ def _glo_model(cp, cs, t, reference, d, T, dt, netp, P0, P1, P2, c0, c1, c2, G, 
 @njit(**_JIT)
 def run_steps(k, m, dt, ref, i0, stop, par, st, mem, sen, sy, zt, zd, zi, mv,
               kind, pp, ps, sf, ss, trip, cp, cs,
-              theta, blo, bhi, grid, inv_a, kid, sid, kcmd, scmd, rv, flat,
+              theta, blo, bhi, grid, inv_a, kid, sid, kcmd, scmd, rv, flat, kc,
               netp, P0, P1, P2, c0, c1, c2, G, vals, upd, res, hp, hs, qp, qs, ft, ev, cf,
               rrows, lg, lgs, wt, wrows, wn, out, o0):
     """Up to ``m`` steps from step ``k`` with the references ``ref[i0:i0 + m]``; rows into
     ``out[:, o0:]``. Returns (steps taken, end: E_NONE, E_INTERRUPT, E_TRIP or E_FULL: the
     wire's memory of reversal points is full, the step's row is kept and the wire not advanced). ``stop``: the
-    stop flag was set before this call (the first step commands 0 V and ends the run)."""
+    stop flag was set before this call (the first step commands 0 V and ends the run). ``kc``:
+    the KP model's row sums while its weights are fixed (:mod:`smaexp.compiled._loop_kp`),
+    checked again at each block's first step."""
     end = E_NONE
     n = 0
     projected = False
     faults = ev.shape[0] > 0  # the plant's fault edges (smaexp.compiled._loop_faults)
     replay = rrows.shape[0] > 0  # a replay: the measurements after each step, recorded
+    if kc.shape[0] > 0:
+        kc[kc.shape[0] - 1] = 0.0  # the memory may have been set from outside since the last block
     for j in range(m):
         t = k * dt
         r = ref[i0 + j]
@@ -158,14 +162,15 @@ def run_steps(k, m, dt, ref, i0, stop, par, st, mem, sen, sy, zt, zd, zi, mv,
                 _project(theta, blo, bhi)
                 projected = True
             v = kppi_step(cp, cs, hp, hs, qp, qs, pp, ps, t, r, d, T, dt, theta, blo, bhi, grid,
-                          inv_a, kid, sid, kcmd, scmd, rv, flat, lg, lgs, wt, wrows, wn, out, o0 + j)
+                          inv_a, kid, sid, kcmd, scmd, rv, flat, kc, lg, lgs, wt, wrows, wn, out,
+                          o0 + j)
         else:
             if kind == C_KP:
                 if not projected and cp[A_ADAPT] != 0.0 and cp[A_GLO] <= d <= cp[A_GHI]:
                     _project(theta, blo, bhi)
                     projected = True
                 tc, pred, e = _kp_model(cp, t, r, d, T, dt, theta, blo, bhi, grid, inv_a, kid,
-                                        sid, kcmd, scmd, rv, flat, lg, lgs)
+                                        sid, kcmd, scmd, rv, flat, kc, lg, lgs)
                 cs[B_V] = r  # the last reference (the command memory's last input)
                 cs[B_HASPREV] = 1.0
                 er = np.nan

@@ -27,6 +27,9 @@ from ..plants.faults import DEFAULT_OPEN_READING_C, DEFAULT_STOP_MM, ChannelFaul
 from ._loop_kernel import N_REF, N_SIG
 
 _JIT = dict(cache=True, nogil=True, error_model="numpy")
+#: a function called once per step (or more) that allocates nothing: compiled without numba's
+#: reference counting (``_nrt=False``; why: ``smaexp/compiled/_loop_kernel.py``, ``_STEP``)
+_STEP = dict(_JIT, _nrt=False)
 _EPS_T = 1e-9  # s, as smaexp.plants.sma
 
 (F_DROP_ON, F_DROP_OFF, F_STUCK_ON, F_STUCK_OFF, F_SIGMA, F_RAIL, F_BREAK, F_AMBIENT,
@@ -34,7 +37,7 @@ _EPS_T = 1e-9  # s, as smaexp.plants.sma
 X_DROP, X_STUCK, X_HASHOLD, X_HOLD, X_HASRAIL, X_RAIL = range(6)
 
 
-@njit(**_JIT)
+@njit(**_STEP)
 def apply_edges(ft, ev, cf, sen, par, st, mem, last_t, last_d):
     """SimulatedWire._apply_edges at the plant clock ``ft[0]``; ``last_t``/``last_d``: the last
     readings (a stuck channel holds its last reading before the edge)."""
@@ -75,7 +78,7 @@ def apply_edges(ft, ev, cf, sen, par, st, mem, last_t, last_d):
     ft[2] = ev[i, 0] - _EPS_T if i < ne else math.inf
 
 
-@njit(inline="always", **_JIT)
+@njit(inline="always", **_STEP)
 def fault_read(cf, ch, reading):
     """ChannelFaults.apply (a channel nothing acts on returns its reading)."""
     if cf[ch, X_DROP] != 0.0:

@@ -31,6 +31,13 @@ from numba import njit
 from ..models._kernels import _glo_adapt_one, _glo_local, _glo_locate
 
 _JIT = dict(cache=True, nogil=True, error_model="numpy")
+#: a function called once per step (or more) that allocates nothing: compiled without numba's
+#: reference counting (``_nrt=False``, a numba option since 0.4x that numba's own kernels use).
+#: With it on, a function holding a call in one branch only (``if ...: x = f(...)``) keeps an
+#: atomic increment and decrement of every array argument per call (numba's reference-count
+#: pruning gives up on that shape): KP + PI's step paid some 300 ns a step for them. Nothing
+#: else changes (the arrays belong to the caller); a function that allocates would not compile.
+_STEP = dict(_JIT, _nrt=False)
 
 # controller kinds
 C_OPEN_V, C_PID_D, C_PID_T, C_KP, C_GLO, C_OPEN_DUTY, C_KPPI, C_BOUND, C_ORACLE = range(9)
@@ -63,7 +70,7 @@ E_NONE, E_INTERRUPT, E_TRIP, E_FULL = range(4)
 _BRANCH_RATE = 0.2  # mm/s, as smaexp.control.inverse_glomap
 
 
-@njit(**_JIT)
+@njit(**_STEP)
 def sensor_read(sen, sy, j, x, dt, z, zi):
     """NoisySensor.read of sensor ``j`` (its alpha cached for this dt by the caller)."""
     g = sen[j, N_G]
@@ -85,7 +92,7 @@ def sensor_read(sen, sy, j, x, dt, z, zi):
     return y
 
 
-@njit(**_JIT)
+@njit(**_STEP)
 def pid_update(pp, ps, setpoint, measurement, dt):
     """PID.update (dt > 0, checked by the spec)."""
     e = setpoint - measurement
@@ -139,7 +146,7 @@ def pid_update(pp, ps, setpoint, measurement, dt):
     return u
 
 
-@njit(**_JIT)
+@njit(**_STEP)
 def _trip(trip, code, t, value):
     trip[0] = code
     trip[1] = t
@@ -147,7 +154,7 @@ def _trip(trip, code, t, value):
     return 0.0
 
 
-@njit(inline="always", **_JIT)
+@njit(inline="always", **_STEP)
 def safety_check(sf, ss, trip, t, temp, disp, cur, voltage):
     """Safety.check for a plant with a ``current`` channel; a trip sets ``trip``, returns 0."""
     if ss[G_TRIP] != 0.0:
@@ -212,7 +219,7 @@ def safety_check(sf, ss, trip, t, temp, disp, cur, voltage):
     return voltage
 
 
-@njit(**_JIT)
+@njit(**_STEP)
 def _pairwise_leaf(a, lo, n):
     """numpy's ``DOUBLE_pairwise_sum`` of ``a[lo:lo + n]`` for n <= 128 (its unrolled part)."""
     if n < 8:
@@ -234,56 +241,63 @@ def _pairwise_leaf(a, lo, n):
     return res
 
 
-@njit(**_JIT)
-def np_sum_pairwise(a, lo, n):
+#: scratch that :func:`np_sum_pairwise` needs beyond its input: a stack of 128 (lo, n, expanded)
+#: nodes and 128 partial sums, enough for any n below 2**60
+PAIRWISE_SCRATCH = 4 * 128
+
+
+@njit(**_STEP)
+def np_sum_pairwise(a, lo, n, scratch):
     """numpy's pairwise summation of ``a[lo:lo + n]``: halves (the first a multiple of 8) down
     to blocks of at most 128, ``sum(first) + sum(second)``. Written with an explicit stack (a
-    recursive function does not survive numba's cache)."""
-    nodes = np.empty((128, 3), dtype=np.int64)   # (lo, n, expanded)
-    vals = np.empty(128)
+    recursive function does not survive numba's cache) kept in ``scratch`` (at least
+    :data:`PAIRWISE_SCRATCH` floats; node fields are integers, exact as floats)."""
+    if n <= 128:
+        return _pairwise_leaf(a, lo, n)
+    V = 3 * 128  # the partial sums after the nodes
     top = 0
     nv = 0
-    nodes[0, 0] = lo
-    nodes[0, 1] = n
-    nodes[0, 2] = 0
+    scratch[0] = lo
+    scratch[1] = n
+    scratch[2] = 0.0
     top = 1
     while top > 0:
         top -= 1
-        a_lo = nodes[top, 0]
-        a_n = nodes[top, 1]
+        b = 3 * top
+        a_lo = int(scratch[b])
+        a_n = int(scratch[b + 1])
         if a_n <= 128:
-            vals[nv] = _pairwise_leaf(a, a_lo, a_n)
+            scratch[V + nv] = _pairwise_leaf(a, a_lo, a_n)
             nv += 1
-        elif nodes[top, 2] == 1:
+        elif scratch[b + 2] == 1.0:
             nv -= 1
-            vals[nv - 1] = vals[nv - 1] + vals[nv]
+            scratch[V + nv - 1] = scratch[V + nv - 1] + scratch[V + nv]
         else:
             n2 = a_n // 2
             n2 -= n2 % 8
-            nodes[top, 2] = 1          # combine after both halves
-            top += 1
-            nodes[top, 0] = a_lo + n2  # second half, evaluated after the first
-            nodes[top, 1] = a_n - n2
-            nodes[top, 2] = 0
-            top += 1
-            nodes[top, 0] = a_lo
-            nodes[top, 1] = n2
-            nodes[top, 2] = 0
-            top += 1
-    return vals[0]
+            scratch[b + 2] = 1.0          # combine after both halves
+            scratch[b + 3] = a_lo + n2    # second half, evaluated after the first
+            scratch[b + 4] = a_n - n2
+            scratch[b + 5] = 0.0
+            scratch[b + 6] = a_lo
+            scratch[b + 7] = n2
+            scratch[b + 8] = 0.0
+            top += 3
+    return scratch[V]
 
 
-@njit(**_JIT)
+@njit(**_STEP)
 def kp_output(theta, kappa, flat):
-    """KPMemory.output: ``float(np.sum(theta * kappa))``."""
+    """KPMemory.output: ``float(np.sum(theta * kappa))``. ``flat``: scratch of K * K +
+    :data:`PAIRWISE_SCRATCH` floats."""
     K = theta.shape[0]
     for i in range(K):
         for j in range(K):
             flat[i * K + j] = theta[i, j] * kappa[i, j]
-    return np_sum_pairwise(flat, 0, K * K)
+    return np_sum_pairwise(flat, 0, K * K, flat[K * K:])
 
 
-@njit(inline="always", **_JIT)
+@njit(inline="always", **_STEP)
 def log_add(lg, lgs, t, e, inside):
     """IdentificationLog.add (rows of ``lg``: sum e^2, count, and the same inside the window)."""
     if t > lgs[L_TLAST]:
@@ -310,7 +324,7 @@ def log_add(lg, lgs, t, e, inside):
         lg[3, k] += 1.0
 
 
-@njit(**_JIT)
+@njit(**_STEP)
 def glo_predict1(x, netp, j, P, C, vals):
     """GloMapModel.predict of one sample (glo_predict's operations)."""
     if not np.isfinite(x):
@@ -326,7 +340,7 @@ def glo_predict1(x, netp, j, P, C, vals):
     return y
 
 
-@njit(**_JIT)
+@njit(**_STEP)
 def glo_fit1(x, y, netp, j, P, C, dt, gain, G, vals, upd):
     """GloMapModel.partial_fit with a scalar gain; returns its ``last_error_``."""
     return _glo_adapt_one(x, y, netp[j, 0], netp[j, 1], int(netp[j, 2]), P, netp[j, 3] != 0.0,

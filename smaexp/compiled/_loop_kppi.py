@@ -22,12 +22,15 @@ import math
 import numpy as np
 from numba import njit
 
-from ._loop_kernel import (A_THI, A_TLO, A_WIRE, B_HASPREV, B_NEXTW, B_TCL, B_TLAST, B_V, C_KPPI,
+from ._loop_kernel import (A_ADAPT, A_THI, A_TLO, A_WIRE, B_HASPREV, B_NEXTW, B_TCL, B_TLAST, B_V, C_KPPI,
                            O_ERR, O_PRED, O_QD, O_QI, O_QP, O_TC, O_TFF, O_VFF, Q_HI, Q_LO,
                            R_D, R_GAP, R_HASBUMP, R_HASPREV, R_I, R_OUT, R_P, R_YPREV, pid_update)
-from ._loop_kp import _kp_model, _kp_probe, _kp_step, _record
+from ._loop_kp import _kp_model, _kp_probe, _kp_probe_sums, _kp_step, _record
 
 _JIT = dict(cache=True, nogil=True, error_model="numpy")
+#: a function called once per step (or more) that allocates nothing: compiled without numba's
+#: reference counting (``_nrt=False``; why: ``smaexp/compiled/_loop_kernel.py``, ``_STEP``)
+_STEP = dict(_JIT, _nrt=False)
 
 # parameters
 (H_CASCADE, H_FFGAIN, H_FADE, H_ANTIC, H_SCALE, H_HBGAIN, H_HBLEAD, H_HBAMB, H_RTAU, H_VMIN,
@@ -39,7 +42,7 @@ NH = 22
  J_LATCHEND) = range(10)
 NJ = 10
 
-@njit(inline="always", **_JIT)
+@njit(inline="always", **_STEP)
 def _drive_ff(hp, hs, T, dt):
     """InverseKPPIController._drive_ff."""
     if hp[H_HBGAIN] == 0.0:
@@ -52,7 +55,7 @@ def _drive_ff(hp, hs, T, dt):
     return math.sqrt(u) if u > 0.0 else 0.0
 
 
-@njit(inline="always", **_JIT)
+@njit(inline="always", **_STEP)
 def _pid_reset(qp, qs):
     """PID.reset() (no bumpless output): the output min(max(0.0, lo), hi) as Python's max/min
     pick it (the first argument unless the second is strictly beyond it)."""
@@ -71,8 +74,8 @@ def _pid_reset(qp, qs):
     qs[R_OUT] = u
 
 
-@njit(**_JIT)
-def _far_side(cp, cs, hp, d, direction, theta, grid, inv_a, kid, sid, kcmd, scmd, rv):
+@njit(**_STEP)
+def _far_side(cp, cs, hp, d, direction, theta, grid, inv_a, kid, sid, kcmd, scmd, rv, kc):
     """GapSupervisor._far_side: the command memory takes the identification memory's state and
     steps to ``d + direction * grid_step``. With ``command_history: wire`` the memory is probed
     (not written; ``cs[B_V]`` keeps its last input for the sync, as the model's command does);
@@ -81,6 +84,8 @@ def _far_side(cp, cs, hp, d, direction, theta, grid, inv_a, kid, sid, kcmd, scmd
     if cp[A_WIRE] != 0.0:
         cs[B_V] = u
         cs[B_HASPREV] = 1.0
+        if cp[A_ADAPT] == 0.0:
+            return _kp_probe_sums(kid, theta, grid, inv_a, sid[0], u, rv, kc)
         return _kp_probe(kid, theta, grid, inv_a, sid[0], u, rv)
     K = kid.shape[0]
     for i in range(K):
@@ -90,8 +95,8 @@ def _far_side(cp, cs, hp, d, direction, theta, grid, inv_a, kid, sid, kcmd, scmd
     return _kp_step(kcmd, theta, grid, inv_a, scmd, u, rv)
 
 
-@njit(**_JIT)
-def _gap_step(cp, cs, hp, hs, t, r, d, T, dt, theta, grid, inv_a, kid, sid, kcmd, scmd, rv):
+@njit(**_STEP)
+def _gap_step(cp, cs, hp, hs, t, r, d, T, dt, theta, grid, inv_a, kid, sid, kcmd, scmd, rv, kc):
     """GapSupervisor.step: the drive (V) while the supervisor acts, NaN otherwise."""
     hs[J_RELEASED] = 0.0
     # _reference_rates
@@ -118,7 +123,7 @@ def _gap_step(cp, cs, hp, hs, t, r, d, T, dt, theta, grid, inv_a, kid, sid, kcmd
                 direction = -1.0 if rd > 0.0 else 1.0
                 # _gap_time
                 far = _far_side(cp, cs, hp, d, direction, theta, grid, inv_a, kid, sid, kcmd,
-                                scmd, rv)
+                                scmd, rv, kc)
                 amb = hp[H_HBAMB]
                 if direction < 0.0:
                     if not (far < T and far > amb):
@@ -155,12 +160,12 @@ def _gap_step(cp, cs, hp, hs, t, r, d, T, dt, theta, grid, inv_a, kid, sid, kcmd
     return v
 
 
-@njit(**_JIT)
+@njit(**_STEP)
 def kppi_step(cp, cs, hp, hs, qp, qs, pp, ps, t, r, d, T, dt, theta, blo, bhi, grid, inv_a,
-              kid, sid, kcmd, scmd, rv, flat, lg, lgs, wt, wrows, wn, out, o):
+              kid, sid, kcmd, scmd, rv, flat, kc, lg, lgs, wt, wrows, wn, out, o):
     """InverseKPPIController.step: returns the drive (V); its channels into ``out[:, o]``."""
     tff, pred, e = _kp_model(cp, t, r, d, T, dt, theta, blo, bhi, grid, inv_a, kid, sid, kcmd,
-                             scmd, rv, flat, lg, lgs)
+                             scmd, rv, flat, kc, lg, lgs)
     cs[B_V] = r  # the command memory's last input (the sync rebuilds the memory from it)
     cs[B_HASPREV] = 1.0
     if tff - tff != 0.0:  # _clip_cmd
@@ -193,7 +198,7 @@ def kppi_step(cp, cs, hp, hs, qp, qs, pp, ps, t, r, d, T, dt, theta, blo, bhi, g
         v = np.nan
         if hp[H_ANTIC] != 0.0:
             v = _gap_step(cp, cs, hp, hs, t, r, d, T, dt, theta, grid, inv_a, kid, sid, kcmd,
-                          scmd, rv)
+                          scmd, rv, kc)
         if hs[J_RELEASED] != 0.0:
             _pid_reset(qp, qs)  # the feed-forward carries the new branch's drive
         if v == v:

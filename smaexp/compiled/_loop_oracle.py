@@ -28,12 +28,15 @@ from ..plants._wire_kernel import (S_AF, S_AH, S_AM, S_AS, S_DIR, S_MF, S_MS, S_
 from ..plants._wire_parts import _INF, S_MINOR, _chord
 
 _JIT = dict(cache=True, nogil=True, error_model="numpy")
+#: a function called once per step (or more) that allocates nothing: compiled without numba's
+#: reference counting (``_nrt=False``; why: ``smaexp/compiled/_loop_kernel.py``, ``_STEP``)
+_STEP = dict(_JIT, _nrt=False)
 
 (K_D0, K_D1, K_IDENT, K_COUPLING, K_GAIN, K_OFFSET, K_AMB) = range(7)
 NK = 7
 
 
-@njit(**_JIT)
+@njit(**_STEP)
 def _minor_temperature(x, ta, tb, zs, xs, xp):
     """minor_curves.minor_temperature."""
     if tb == ta:
@@ -50,7 +53,7 @@ def _minor_temperature(x, ta, tb, zs, xs, xp):
     return ta + (tb - ta) * (math.asin(q) / h)
 
 
-@njit(**_JIT)
+@njit(**_STEP)
 def _temperature_for(st, mem, xi_target):
     """MartensiteHysteresis.temperature_for."""
     x = xi_target
@@ -118,7 +121,7 @@ def _temperature_for(st, mem, xi_target):
     return math.nan  # unreachable (Python asserts): xi_target in [0, 1] is on the major curve
 
 
-@njit(**_JIT)
+@njit(**_STEP)
 def oracle_command(op, st, mem, reference):
     """WireTruth.reading_for(WireTruth.temperature_for(reference)), before the clip."""
     tf = _temperature_for(st, mem, (reference - op[K_D0]) / op[K_D1])

@@ -133,7 +133,7 @@ def _kppi_back(c, hp, hs, qp, qs) -> None:
 def pack_controller(ex, c) -> None:
     ex.cp = np.zeros(19)
     ex.cs = np.zeros(12)
-    ex.kp_arrays = (_E2, _E2, _E2, _E1, 1.0, _E2, _E1, _E2, _E1, _E1, _E1)
+    ex.kp_arrays = (_E2, _E2, _E2, _E1, 1.0, _E2, _E1, _E2, _E1, _E1, _E1, _E1)
     ex.glo_arrays = (np.zeros((3, 4)), _E2, _E2, _E2, _E1, _E1, _E1, np.zeros((0, 0)), _E1, _E1,
                      np.zeros(4))
     ex.lg = np.zeros((4, 2))
@@ -186,7 +186,7 @@ def pack_controller(ex, c) -> None:
         K = int(c.model.K)
         ex.kp_arrays = (c.model.theta_, c._lo, c._hi, c.model.grid_, float(c._id._inv_a),
                         c._id._kappa, c._id._state, c._cmd._kappa, c._cmd._state, np.empty(K),
-                        np.empty(K * K))
+                        np.empty(K * K + L.PAIRWISE_SCRATCH), np.zeros(2 * K + 1))  # (the last: _loop_kp's row sums)
         if isinstance(c, InverseKPPIController):
             ex.kind = L.C_KPPI
             ex.kppi_arrays = _kppi_arrays(c)

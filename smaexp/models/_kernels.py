@@ -20,13 +20,16 @@ from numba import njit, uint64
 _U1, _U2, _U3, _U4 = np.uint64(1), np.uint64(2), np.uint64(3), np.uint64(4)
 
 _JIT = dict(cache=True, nogil=True)
+#: a function called once per step (or more) that allocates nothing: compiled without numba's
+#: reference counting (``_nrt=False``; why: ``smaexp/compiled/_loop_kernel.py``, ``_STEP``)
+_STEP = dict(_JIT, _nrt=False)
 
 
 # ----------------------------------------------------------------------------------------------
 # KP operators, eqs (13)-(17)
 # ----------------------------------------------------------------------------------------------
 
-@njit(inline="always", **_JIT)
+@njit(inline="always", **_STEP)
 def _rise_row(kappa, theta, rv, i, K):
     """Row i, rising input: kappa_ij = max(kappa_ij, r(u - s_j)) for j >= i; returns the
     row's sum theta_ij kappa_ij and sum kappa_ij^2 (four interleaved accumulators)."""
@@ -48,7 +51,7 @@ def _rise_row(kappa, theta, rv, i, K):
         a0 += theta[iu, j] * k0; q0 += k0 * k0
         j += _U1
     return (a0 + a1) + (a2 + a3), (q0 + q1) + (q2 + q3)
-@njit(inline="always", **_JIT)
+@njit(inline="always", **_STEP)
 def _fall_row(kappa, theta, r, i, K):
     """Row i, falling input: kappa_ij = min(kappa_ij, r(u - s_i)) for j >= i (r = 1 leaves
     the row unchanged); returns the row's two sums as :func:`_rise_row`."""
@@ -70,7 +73,7 @@ def _fall_row(kappa, theta, r, i, K):
         a0 += theta[iu, j] * k0; q0 += k0 * k0
         j += _U1
     return (a0 + a1) + (a2 + a3), (q0 + q1) + (q2 + q3)
-@njit(inline="always", **_JIT)
+@njit(inline="always", **_STEP)
 def _kp_advance(kappa, theta, s, inv_a, state, u, rv):
     """Advance every operator by one (finite) input sample, eq. (16), and return the output
     ``sum theta_ij kappa_ij`` (eq. (17)) and ``kappa.kappa``.
@@ -157,7 +160,7 @@ def kp_regressors(kappa, s, inv_a, state, u, reg):
                 c += 1
 
 
-@njit(**_JIT)
+@njit(**_STEP)
 def _kp_adapt_one(kappa, theta, s, inv_a, state, u, y, dt_gamma, lower, upper, rv):
     """One step of the normalized gradient law with projection, eqs. (25), (26), (29).
 
@@ -198,7 +201,7 @@ def _kp_adapt_one(kappa, theta, s, inv_a, state, u, y, dt_gamma, lower, upper, r
     return e
 
 
-@njit(**_JIT)
+@njit(**_STEP)
 def _project(theta, lower, upper):
     """Clip every upper-triangle weight to [lower, upper] (the projection of eq. (26))."""
     K = theta.shape[0]
@@ -242,7 +245,7 @@ def kp_adapt(kappa, theta, s, inv_a, state, u, y, dt_gamma, lower, upper, errors
 # GLO-MAP, eqs (35)-(40)
 # ----------------------------------------------------------------------------------------------
 
-@njit(**_JIT)
+@njit(**_STEP)
 def _glo_weight(x):
     """Weight function w(x) = 1 - x^2 (3 - 2|x|) on [-1, 1], zero outside (Table 2)."""
     ax = abs(x)
@@ -251,7 +254,7 @@ def _glo_weight(x):
     return 1.0 - x * x * (3.0 - 2.0 * ax)
 
 
-@njit(**_JIT)
+@njit(**_STEP)
 def _glo_locate(X, lo, inv_h, n_el):
     """Element index l and local coordinate x in [0, 1] of the (clipped) global input X."""
     g = (X - lo) * inv_h
@@ -265,7 +268,7 @@ def _glo_locate(X, lo, inv_h, n_el):
     return l, g - l
 
 
-@njit(**_JIT)
+@njit(**_STEP)
 def _glo_local(x, P, thesis, vals):
     """Fill vals[0:m] (left node) and vals[m:2m] (right node) with the products of weight and
     basis, eq. (37); m = degree + 1. General form: right node uses local coordinate x - 1."""
@@ -320,7 +323,7 @@ def glo_predict(X, lo, inv_h, n_el, P, thesis, C, out):
         out[n] = y
 
 
-@njit(**_JIT)
+@njit(**_STEP)
 def _glo_adapt_one(x, y, lo, inv_h, n_el, P, thesis, C, dt, gain, G, vals, upd):
     """One step of the gradient law, eqs. (38)-(40): eps = (y - C.W) / (1 + W.W),
     C += dt Gamma eps W. ``G`` is the gain matrix, or empty (0 x 0) to use scalar ``gain``.

@@ -59,7 +59,7 @@ from ._wire_parts import (  # noqa: F401  (the layout and the cold path, re-expo
     S_AS, S_BP, S_BROKEN, S_CMIN, S_CUR, S_D0, S_D1, S_DIR, S_DISP, S_DUTY, S_K, S_MASS, S_MF,
     S_MINOR, S_MS, S_N, S_SHIFT, S_STOP, S_T, S_TA, S_TB, S_TP, S_U, S_XI, S_XP, S_XS, S_ZHI, S_ZS,
     S_ZLO, NPAR, NSTATE, NOUT, EV_LOAD, EV_AMBIENT, EV_BREAK, O_DISP, O_T, O_CUR, O_XI, O_DUTY,
-    wire_event, wire_reset, _EPS_T, _JIT, _br, _br_slope, _chord, _dy_spring, _mfrac, _mslope,
+    wire_event, wire_reset, _EPS_T, _JIT, _STEP, _br, _br_slope, _chord, _dy_spring, _mfrac, _mslope,
     _y_spring)
 
 
@@ -67,7 +67,7 @@ from ._wire_parts import (  # noqa: F401  (the layout and the cold path, re-expo
 # the step (hot path: no calls with array arguments)
 # ---------------------------------------------------------------------------------------------
 
-@njit(**_JIT)
+@njit(**_STEP)
 def wire_step(par, st, mem, command, dt, duty_input=False):
     """SimulatedWire.step's truth over ``dt`` s: ``command`` a voltage (V), or with
     ``duty_input`` a PWM wire's duty itself (clipped to [0, max_duty], NaN = 0). No time and
@@ -296,7 +296,7 @@ def wire_step(par, st, mem, command, dt, duty_input=False):
 # drivers (here, not in wire_sim.py: numba's cache does not see changes in another file's callees)
 # ---------------------------------------------------------------------------------------------
 
-@njit(**_JIT)
+@njit(**_STEP)
 def _outputs(st, out, k):
     out[k, O_DISP] = st[S_DISP]
     out[k, O_T] = st[S_T]

@@ -19,6 +19,9 @@ from .faults import DEFAULT_STOP_MM
 from .transformation import GRAVITY_M_S2
 
 _JIT = dict(cache=True, nogil=True, error_model="numpy")
+#: a function called once per step (or more) that allocates nothing: compiled without numba's
+#: reference counting (``_nrt=False``; why: ``smaexp/compiled/_loop_kernel.py``, ``_STEP``)
+_STEP = dict(_JIT, _nrt=False)
 _PI = math.pi
 _INF = math.inf
 
@@ -49,7 +52,7 @@ _EPS_T = 1e-9   # s, as smaexp.plants.sma
 # scalar helpers (LLVM inlines them)
 # ---------------------------------------------------------------------------------------------
 
-@njit(**_JIT)
+@njit(**_STEP)
 def _br(heating, u, a_s, a_f, a_h, m_s, m_f, a_m):
     """Major branch H (heating) or C (cooling) at effective temperature u."""
     if heating:
@@ -65,7 +68,7 @@ def _br(heating, u, a_s, a_f, a_h, m_s, m_f, a_m):
     return 0.5 + 0.5 * math.cos(a_m * (u - m_f))
 
 
-@njit(**_JIT)
+@njit(**_STEP)
 def _br_slope(heating, u, a_s, a_f, a_h, m_s, m_f, a_m):
     """dB/du of the major branch; zero in the flat regions."""
     if heating:
@@ -77,13 +80,13 @@ def _br_slope(heating, u, a_s, a_f, a_h, m_s, m_f, a_m):
     return 0.0
 
 
-@njit(**_JIT)
+@njit(**_STEP)
 def _gain(r):
     """minor_curves._gain."""
     return 1.0 if r >= 1.0 else (0.0 if r <= 0.0 else r * r)
 
 
-@njit(**_JIT)
+@njit(**_STEP)
 def _chord(heating, ts, xs, tp, xp, xq, minor, a_s, a_f, a_h, m_s, m_f, a_m):
     """MartensiteHysteresis._curve: (cmin, k, bp, ta, tb, zs) of the curve from (ts, xs)
     towards (tp, xp), ``xq`` the fraction below the target: a minor curve
@@ -119,7 +122,7 @@ def _chord(heating, ts, xs, tp, xp, xq, minor, a_s, a_f, a_h, m_s, m_f, a_m):
     return 0.0, k, bp, 0.0, 0.0, 0.0
 
 
-@njit(**_JIT)
+@njit(**_STEP)
 def _mfrac(heating, u, ta, tb, zs, xs, xp):
     """minor_curves.minor_fraction."""
     d = tb - ta
@@ -135,7 +138,7 @@ def _mfrac(heating, u, ta, tb, zs, xs, xp):
     return xs + (xp - xs) * (q * q)
 
 
-@njit(**_JIT)
+@njit(**_STEP)
 def _mslope(u, ta, tb, zs, xs, xp):
     """minor_curves.minor_slope."""
     d = tb - ta
@@ -149,13 +152,13 @@ def _mslope(u, ta, tb, zs, xs, xp):
     return (xp - xs) * h * math.sin(2.0 * h * z) / (sh * sh * d)
 
 
-@njit(**_JIT)
+@njit(**_STEP)
 def _y_spring(d0, d1, rate, b0, b1, xi):
     """SpringLoad.displacement."""
     return (d0 + d1 * xi) / (1.0 + rate * (b0 + b1 * xi))
 
 
-@njit(**_JIT)
+@njit(**_STEP)
 def _dy_spring(d0, d1, rate, b0, b1, xi):
     """SpringLoad.slope."""
     n = d0 + d1 * xi
@@ -167,7 +170,7 @@ def _dy_spring(d0, d1, rate, b0, b1, xi):
 # cold path: thresholds, load, reset, events
 # ---------------------------------------------------------------------------------------------
 
-@njit(**_JIT)
+@njit(**_STEP)
 def _set_curve(st, mem):
     n = int(st[S_N])
     tp = mem[n - 2, 0]
@@ -184,7 +187,7 @@ def _set_curve(st, mem):
     st[S_TP] = tp
 
 
-@njit(**_JIT)
+@njit(**_STEP)
 def _set_thresholds(par, st, stress):
     """MartensiteHysteresis._set_thresholds (TransformationParams.shifted)."""
     da = stress / par[P_CA]
@@ -205,7 +208,7 @@ def _set_thresholds(par, st, stress):
     st[S_ZHI] = max(st[S_MS], st[S_AF])
 
 
-@njit(**_JIT)
+@njit(**_STEP)
 def _stretch(par, force_n, xi):
     """transformation.elastic_stretch_mm."""
     if par[P_ELASTIC] == 0.0:
@@ -214,7 +217,7 @@ def _stretch(par, force_n, xi):
     return force_n * par[P_LEN] * compliance / par[P_AREA]
 
 
-@njit(**_JIT)
+@njit(**_STEP)
 def _set_load(par, st, mem, mass_g):
     """SimulatedWire._set_load: stress, thresholds and (d0, d1) of a hanging mass (+ spring)."""
     st[S_MASS] = mass_g
@@ -232,7 +235,7 @@ def _set_load(par, st, mem, mass_g):
     st[S_D1] = -full - el_m + el_a
 
 
-@njit(**_JIT)
+@njit(**_STEP)
 def _memory_reset(st, mem, temperature_c):
     """MartensiteHysteresis.reset: a fresh stack, the state on the major heating branch."""
     mem[0, 0] = _INF
@@ -255,7 +258,7 @@ def _memory_reset(st, mem, temperature_c):
     return xi
 
 
-@njit(**_JIT)
+@njit(**_STEP)
 def _spring_reset_u(par, st, target):
     """SpringLoad.reset_effective (bisection on the major heating branch)."""
     k_sh = par[P_KSH]
@@ -283,7 +286,7 @@ def _spring_reset_u(par, st, target):
     return 0.5 * (lo + hi)
 
 
-@njit(**_JIT)
+@njit(**_STEP)
 def wire_reset(par, st, mem):
     """SimulatedWire.reset: the wire at rest at its initial temperature under its initial load."""
     st[S_AMB] = par[P_AMB0]
@@ -310,7 +313,7 @@ def wire_reset(par, st, mem):
     st[S_DUTY] = 0.0
 
 
-@njit(**_JIT)
+@njit(**_STEP)
 def wire_event(par, st, mem, kind, value):
     """A truth fault: EV_LOAD (mass g), EV_AMBIENT (deg C), EV_BREAK (stop position mm)."""
     if kind == EV_LOAD:
