@@ -171,15 +171,16 @@ def _sums_ready(kappa, theta, s, inv_a, prev, kc):
 
 @njit(inline="always", **_STEP)
 def _band(s, inv_a, prev, u, rv, K):
-    """rv = r(u - s_j) (u > prev) and the first and last column where it exceeds r(prev - s_j)."""
-    jlo = K
+    """rv = r(u - s_j) (u > prev) and columns [jlo, jhi] holding every column where it exceeds
+    r(prev - s_j): before jlo r(prev - s_j) = 1, after jhi r(u - s_j) = 0."""
+    jlo = 0
+    while jlo < K and (prev - s[jlo]) * inv_a >= 1.0:
+        jlo += 1
     jhi = -1
     for j in range(K):
         rn = min(max((u - s[j]) * inv_a, 0.0), 1.0)
         rv[j] = rn
-        if rn > _ridge(prev - s[j], inv_a):
-            if jlo == K:
-                jlo = j
+        if rn > 0.0:
             jhi = j
     return jlo, jhi
 
