@@ -143,8 +143,10 @@ def test_repair_says_why_it_cannot_repair_a_broken_run(data_root, capsys):
     _folder(data_root, "20260101-000000-x-abcdef", "{ not json", files=("signals.parts", "spec.yaml"))
     _folder(data_root, "20260101-000001-y-abcdef", "[]")
     code = main(["runs", "--repair", "--data", str(data_root)])
-    err = capsys.readouterr().err
-    assert code == 0
+    captured = capsys.readouterr()
+    err = captured.err
+    assert code == 1  # a script sees that something is left to look at
+    assert "broken" in captured.out  # the listing still follows
     lines = err.strip().splitlines()
     assert lines[0].startswith("cannot repair 20260101-000000-x-abcdef: meta.json is unreadable (")
     assert "signals.parts, spec.yaml" in lines[0] and "left as they are" in lines[0]

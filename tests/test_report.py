@@ -449,3 +449,9 @@ def test_the_report_counts_the_runs_it_makes(tmp_path, capsys, jobs):
     running = sorted(line.split()[1] for line in err if line.startswith("running "))
     assert ran == ["[1/2]", "[2/2]"] and running == ["[1/2]", "[2/2]"]
     assert [line.split()[0] for line in err].count("reused") == 1
+    # again: all three are stored now, and they are told as one count, not a line each
+    assert main(["report", str(suite), "--data", str(data), "--out", str(tmp_path / "out"), "--no-figures",
+                 "-j", jobs]) == 0
+    err = capsys.readouterr().err.splitlines()
+    reused = [line for line in err if line.startswith("reused")]
+    assert reused == ["reused   3 stored runs of the same spec hash and seed"]

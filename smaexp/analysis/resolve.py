@@ -94,8 +94,14 @@ def _resolve_runs(items: Sequence[str], data_root: str | os.PathLike, *, overrid
             column += 1
     if not refs:
         raise UsageError("nothing to report: give a suite file, spec files or run ids")
-    for ev in told:
-        tell(*ev)
+    n_reused = sum(ev[0] == "reused" for ev in told)
+    k_reused = 0
+    for kind, name, run_id in told:
+        if kind == "reused":
+            k_reused += 1
+            emit(kind, name, run_id, k_reused, n_reused)   # k of n: a caller may print only the count
+        else:
+            tell(kind, name, run_id)
     ran = _run_missing([(i, e, loaded) for i, e, loaded, _ in todo], data_root, jobs, _Counted(emit, len(todo)))
     for (i, entry, out_dir), (_, _, _, where) in zip(ran, todo):
         refs[i] = _ref(out_dir.name, out_dir, "ran", entry, where)

@@ -223,16 +223,19 @@ def register(app: typer.Typer) -> None:
                                                     "meta.json that tells runs apart, metrics included)")] = False,
               repair: Annotated[bool, typer.Option("--repair", help="close incomplete runs (killed, crashed): "
                                                    "merge their parts into signals.parquet, score them, mark "
-                                                   "them aborted with a note")] = False) -> None:
+                                                   "them aborted with a note; exit code 1 if a run "
+                                                   "cannot be repaired (the listing still follows)")] = False) -> None:
         """List the stored runs, oldest first: status, test kind, the run's error with its unit
         and window (rms/max of the tracking error; of the model error for identification runs),
         and the --set overrides it ran with."""
-        from ..run.repair import repair_all
+        from ..run.repair import CANNOT_REPAIR, repair_all
         from ..store.catalog import list_runs
 
+        unrepaired = 0
         if repair:
             for line in repair_all(data):
                 typer.echo(line, err=True)
+                unrepaired += line.startswith(CANNOT_REPAIR)
         everything = list_runs(data)
         rows = select(everything, name=name, status=status or [], since=since, where=where or [], last=last)
         if as_json:
@@ -240,10 +243,14 @@ def register(app: typer.Typer) -> None:
                     "plant", "reference", "n_samples", "spec_hash", "spec_file", "overrides", "metrics",
                     "metrics_note", "path")
             typer.echo(json.dumps([{k: r.get(k) for k in keep} for r in rows], indent=2))
+            if unrepaired:
+                raise typer.Exit(1)
             return
         if not rows:
             typer.echo(f"no runs in {Path(data) / 'runs'}" if not everything else
                        f"no run of the {len(everything)} in {Path(data) / 'runs'} passes the filters")
+            if unrepaired:
+                raise typer.Exit(1)
             return
         header, cells = table_rows(rows)
         for line in render(header, cells, right={4, 5, 6}):
@@ -251,6 +258,8 @@ def register(app: typer.Typer) -> None:
         for r in rows:
             if r["status"] == "broken":
                 typer.echo(f"broken {r['run_id']}: {r.get('reason') or 'meta.json is unreadable'}")
+        if unrepaired:
+            raise typer.Exit(1)
 
     @app.command()
     def show(run: Annotated[str, typer.Argument(help=RUN_HELP, metavar="RUN")],

@@ -156,6 +156,10 @@ def register(app: typer.Typer) -> None:
                 typer.echo(f"running  {count}{name}", err=True)
             elif kind == "ran":
                 typer.echo(f"ran      {count}{run_id}", err=True)
+            elif kind == "reused":  # one line for all of them (they are listed in metrics.json)
+                if k == n:
+                    typer.echo(f"reused   {n} stored run{'' if n == 1 else 's'} of the same spec hash and "
+                               f"seed", err=True)
             else:
                 typer.echo(f"{kind:<8} {run_id}", err=True)
 

@@ -56,6 +56,10 @@ def repair(run_dir: Path) -> dict[str, Any]:
     return meta
 
 
+#: how :func:`repair_all` starts the line of a run it cannot repair
+CANNOT_REPAIR = "cannot repair "
+
+
 def repair_all(data_root: str | os.PathLike) -> list[str]:
     """``smaexp runs --repair``: :func:`repair` every run that left parts behind; one line per
     run saying what was done, or why it cannot be (a broken meta.json), or that nothing needed it."""
@@ -65,7 +69,7 @@ def repair_all(data_root: str | os.PathLike) -> list[str]:
         if r["status"] == "broken":
             has = [n for n in (SIGNALS, PARTS, SPEC) if (d / n).exists()]
             kept = f"; its files ({', '.join(has)}) are left as they are" if has else "; the folder holds no rows"
-            lines.append(f"cannot repair {r['run_id']}: {r['reason']}{kept}")
+            lines.append(f"{CANNOT_REPAIR}{r['run_id']}: {r['reason']}{kept}")
         elif r["status"] in ("incomplete", "aborted", "failed") and (d / PARTS).is_dir():
             m = repair(d)
             lines.append(f"repaired {r['run_id']}: {m['status']}, {m['n_samples']} samples")
