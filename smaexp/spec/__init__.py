@@ -22,6 +22,10 @@ from .overrides import apply_overrides, parse_key_path
 from .schema import Spec
 from .yamlfile import format_path, parse_yaml, read_spec_text
 
+#: libyaml's emitter where PyYAML has it: the same text as ``yaml.safe_dump`` (checked on every
+#: spec under experiments/, tests/test_spec_dump.py) in a fifth of the time (a short run's start-up)
+_DUMPER = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
+
 __all__ = ["LoadedSpec", "Spec", "load_spec", "loads_spec"]
 
 
@@ -71,7 +75,8 @@ class LoadedSpec:
 
     def resolved_body(self) -> str:
         """The spec with every default filled in and overrides applied, as YAML."""
-        return yaml.safe_dump(self.spec.model_dump(mode="json"), sort_keys=False, allow_unicode=True)
+        return yaml.dump(self.spec.model_dump(mode="json"), Dumper=_DUMPER, sort_keys=False,
+                         allow_unicode=True)
 
     def resolved_yaml(self) -> str:
         """:meth:`resolved_body` under a comment naming the spec file and the overrides: what is
