@@ -284,6 +284,14 @@ def test_fit_errors_from_the_dataset_match_the_former_per_step_log(tmp_path):
     assert fit["fit_rms"] == pytest.approx(want, rel=1e-13)
     assert fit["fit_rms_whole_run"] == pytest.approx(_former_identification_rms(e, d, t_last), rel=1e-13)
     assert fit["fit_rms"] != pytest.approx(fit["fit_rms_whole_run"], rel=1e-3)
+    # from the columns the data sink kept (what the run's close uses): the same floats, no read
+    cols = {"t": df["t"].to_numpy(), "model_error": e, "displacement": d}
+    assert identification_fit(out.run_dir, b.controller.adapt_range, cols) == fit
+    assert identification_fit(out.run_dir, b.controller.adapt_range, {"t": cols["t"]}) == fit  # too few: read
+    (model_file,) = (out.run_dir / "models").glob("*.json")
+    import json
+    prov = json.loads(model_file.read_text())["provenance"]
+    assert prov["fit_rms"] == fit["fit_rms"] and prov["fit_rms_whole_run"] == fit["fit_rms_whole_run"]
     # the column the fit reads is what the controller documents: measured minus a-priori predicted
     assert np.array_equal(e, df["temperature"].to_numpy() - df["model_prediction"].to_numpy(), equal_nan=True)
     w = pq.read_table(out.run_dir / "weights.parquet")

@@ -246,10 +246,11 @@ def _close(run_dir: Path, meta: dict, built: Built, sinks: list, result: LoopRes
     else:
         n_samples = parquet.close(result.status)
     artifacts = {}
-    try:  # after the dataset: the models' fit errors are read from it
+    kept = parquet.kept if not skip_compact else None  # copies of every row written, or None
+    try:  # after the dataset: the models' fit errors are read from it (or from the kept columns)
         if weights is not None and result.status != "failed":
             artifacts = write_artifacts(built.controller, run_dir=run_dir, run_id=meta["run_id"],
-                                        weights=weights)
+                                        weights=weights, columns=kept)
         elif weights is not None and not skip_compact:  # a failed run keeps the weights it recorded
             artifacts = {"weights": weights.close()}
     except SmaexpError:
@@ -271,7 +272,6 @@ def _close(run_dir: Path, meta: dict, built: Built, sinks: list, result: LoopRes
         "artifacts": artifacts or None,
         "heartbeat_unix": time.time(),
     })
-    kept = parquet.kept if not skip_compact else None
     meta["metrics"] = tracking_metrics(run_dir if kept is None else kept, meta, built.reference_unit,
                                        adapting=getattr(built.controller, "adapt", None))
     note_metrics(meta)

@@ -118,9 +118,12 @@ class WeightsWriter:
         return WEIGHTS_FILE
 
 
-def identification_fit(run_dir, adapt_range=None) -> dict[str, float]:
+def identification_fit(run_dir, adapt_range=None, columns=None) -> dict[str, float]:
     """The identification RMS errors of a run of an inverse controller, from its dataset's
-    ``model_error`` (deg C) and ``displacement`` (mm) columns, a row group at a time.
+    ``model_error`` (deg C) and ``displacement`` (mm) columns, a row group at a time; or from
+    ``columns`` (``t``, ``model_error``, ``displacement``: every row the dataset holds, as the
+    data sink kept them), the same floats without reading the file (:class:`ChunkedSum` does
+    not depend on how its values arrive).
 
     ``fit_rms``: over the last quarter of the run (``fit_rms_window_s`` = a quarter of the
     last row's time, counted in rows as ``round(window / step)``), and with ``adapt_range``
@@ -128,8 +131,17 @@ def identification_fit(run_dir, adapt_range=None) -> dict[str, float]:
     Non-finite errors (skipped updates) are left out; NaN where no error is left.
     """
     run_dir = Path(run_dir)
-    n = dataset.signals_rows(run_dir)
-    t_last = dataset.last_value(run_dir, "t") if n else 0.0
+    if columns is not None and not all(k in columns for k in ("t", "model_error", "displacement")):
+        columns = None
+    if columns is not None:
+        n = len(columns["t"])
+        t_last = float(columns["t"][-1]) if n else 0.0
+        chunks = [{"model_error": np.asarray(columns["model_error"], dtype=np.float64),
+                   "displacement": np.asarray(columns["displacement"], dtype=np.float64)}] if n else []
+    else:
+        n = dataset.signals_rows(run_dir)
+        t_last = dataset.last_value(run_dir, "t") if n else 0.0
+        chunks = dataset.iter_signals(run_dir, ["model_error", "displacement"]) if n else []
     window = max(t_last / 4.0, 0.0) or None
     start = 0
     if window is not None and n and t_last > 0:
@@ -139,7 +151,7 @@ def identification_fit(run_dir, adapt_range=None) -> dict[str, float]:
     whole, tail = ChunkedSum(), ChunkedSum()
     row = 0
     if n:
-        for c in dataset.iter_signals(run_dir, ["model_error", "displacement"]):
+        for c in chunks:
             e, d = c["model_error"], c["displacement"]
             fin = np.isfinite(e)
             whole.add((e * e)[fin])
@@ -152,14 +164,16 @@ def identification_fit(run_dir, adapt_range=None) -> dict[str, float]:
     return {"fit_rms": rms(tail), "fit_rms_window_s": window, "fit_rms_whole_run": rms(whole)}
 
 
-def write_artifacts(ctrl, *, run_dir, run_id: str, weights: WeightsWriter | None = None) -> dict[str, str]:
+def write_artifacts(ctrl, *, run_dir, run_id: str, weights: WeightsWriter | None = None,
+                    columns=None) -> dict[str, str]:
     """Write the weights' trajectory (closing ``weights``, or all at once) and the final
     model(s) of ``ctrl``, with the identification errors of the run's dataset (which must be
-    written: the session calls this after the dataset's close); return
+    written: the session calls this after the dataset's close; ``columns``: its columns as the
+    data sink kept them, if it did, see :func:`identification_fit`); return
     ``{"weights": "weights.parquet", "<stem>": "models/<stem>.json", ...}``."""
     run_dir = Path(run_dir)
     out = {"weights": (weights or WeightsWriter(ctrl, run_dir, run_id)).close()}
-    fit = identification_fit(run_dir, ctrl.adapt_range)
+    fit = identification_fit(run_dir, ctrl.adapt_range, columns)
     src = dict(ctrl.model_source or {})
     method = "online" if ctrl.adapt else "fixed"
     (run_dir / MODELS_DIR).mkdir(exist_ok=True)
