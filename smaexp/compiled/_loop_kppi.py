@@ -22,8 +22,8 @@ import math
 import numpy as np
 from numba import njit
 
-from ._loop_kernel import (A_ADAPT, A_THI, A_TLO, A_WIRE, B_HASPREV, B_NEXTW, B_TCL, B_TLAST, B_V, C_KPPI,
-                           O_ERR, O_PRED, O_QD, O_QI, O_QP, O_TC, O_TFF, O_VFF, Q_HI, Q_LO,
+from ._loop_kernel import (A_ADAPT, A_THI, A_TLO, A_WIRE, B_HASPREV, B_NEXTW, B_TCL, B_TLAST, B_V,
+                           C_KPPI, O_ERR, O_PRED, O_QD, O_QI, O_QP, O_TC, O_TFF, O_VFF, Q_HI, Q_LO,
                            R_D, R_GAP, R_HASBUMP, R_HASPREV, R_I, R_OUT, R_P, R_YPREV, pid_update)
 from ._loop_kp import _kp_model, _kp_probe, _kp_probe_sums, _kp_step, _record
 
