@@ -347,3 +347,34 @@ def test_a_twin_from_open_loop_runs_reproduces_the_rigs_closed_loop(example_rig,
     ratio = cmp["twin"]["rms_error"] / cmp["rig"]["rms_error"]
     print(f"{run}: rig {cmp['rig']['rms_error']:.4g} mm, twin {cmp['twin']['rms_error']:.4g} mm, ratio {ratio:.3f}")
     assert abs(ratio - 1.0) < 0.30
+
+
+def test_a_live_rigs_held_rows_are_no_measurement_for_identification(rig, tmp_path):
+    """Rows a live rig held (``link_ok`` false: the sample was lost or garbled and the last good
+    one repeated) are left out of what identify-plant fits: their position reads NaN (the fit's
+    residuals skip NaN), every other row as recorded."""
+    import shutil
+
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+    data, ids = rig
+    src = find_run(data, ids["ramps"])
+    copy_data = tmp_path / "data"
+    dst = copy_data / "runs" / src.name
+    shutil.copytree(src, dst)
+    table = pq.read_table(dst / "signals.parquet")
+    n = table.num_rows
+    ok = np.ones(n, dtype=bool)
+    ok[[5, 6, 40, n - 1]] = False
+    pq.write_table(table.append_column("link_ok", pa.array(ok)), dst / "signals.parquet")
+    rec = load_open_loop(src.name, copy_data)
+    recorded = table.column("displacement").to_numpy()
+    assert np.isnan(rec.position[~ok]).all()
+    assert np.array_equal(rec.position[ok], recorded[ok])
+    assert np.array_equal(rec.drive, load_open_loop(ids["ramps"], data).drive)  # the commands were sent
+    # and `fit` (the models' training data from a stored run): the same rows, both measurements
+    from smaexp.ident.datasets import load_dataset
+    frame = load_dataset(src.name, copy_data).frame
+    for name in ("displacement", "temperature"):
+        col = frame[name].to_numpy()
+        assert np.isnan(col[~ok]).all() and np.array_equal(col[ok], table.column(name).to_numpy()[ok])

@@ -98,7 +98,13 @@ def load_dataset(ref: str | os.PathLike, data_root: str | os.PathLike = "data", 
     supply = meta.get("supply_v")
     if supply is None and table.schema.metadata and b"smaexp.supply_v" in table.schema.metadata:
         supply = float(table.schema.metadata[b"smaexp.supply_v"])
-    return Dataset(name=run_dir.name, frame=table.to_pandas(), units=store.channel_units(table),
+    frame = table.to_pandas()
+    if "link_ok" in frame:  # a live rig's held rows (a lost or garbled sample): no measurement
+        held = ~(frame["link_ok"].to_numpy(dtype=np.float64) > 0.5)
+        for name in ("displacement", "temperature"):
+            if name in frame:
+                frame.loc[held, name] = np.nan
+    return Dataset(name=run_dir.name, frame=frame, units=store.channel_units(table),
                    run_id=run_dir.name, run_dir=run_dir, supply_v=supply, meta=meta)
 
 

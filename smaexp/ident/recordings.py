@@ -114,8 +114,12 @@ def _read(ref: str, data_root, supply_v: float | None, need: tuple[str, ...]) ->
         kind, drive, supply = "voltage", _column(table, "voltage"), None
     else:
         kind, drive, supply = None, None, None
+    position = _column(table, "displacement")
+    ok = _column(table, "link_ok")
+    if position is not None and ok is not None:  # a live rig's held rows (a lost or garbled
+        position = np.where(ok > 0.5, position, np.nan)  # sample): no measurement, left out
     return Recording(name=str(meta.get("name") or run_dir.name), run_id=run_dir.name,
-                     run_dir=run_dir, t=t - t[0], position=_column(table, "displacement"),
+                     run_dir=run_dir, t=t - t[0], position=position,
                      drive=drive, drive_kind=kind, supply_v=supply,
                      reference=_column(table, "reference"), meta=meta)
 
