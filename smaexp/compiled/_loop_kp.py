@@ -13,7 +13,7 @@ import numpy as np
 from numba import njit, uint64
 
 from ..models._kernels import (_U1, _U2, _U3, _U4, _fall_row, _kp_adapt_one, _kp_advance,
-                               _rise_row)
+                               _rise_row, _update_row)
 from ._loop_kernel import (A_ADAPT, A_COOL, A_DTG, A_EVERY, A_GHI, A_GLO, A_RATE, A_TRACK,
                            A_WIRE, B_NEXTW, C_GLO, kp_output, log_add)
 
@@ -379,19 +379,6 @@ def _adapt_probe(kid, theta, grid, inv_a, sid, d, T, dtg, blo, bhi, rv, referenc
             _update_row(kid, theta, blo, bhi, g, i, Ku)
             y += _probe_fall(kid, theta, 1.0, i, K)
     return e, y
-
-
-@njit(inline="always", **_STEP)
-def _update_row(kappa, theta, lower, upper, g, i, Ku):
-    """Row i of _kp_adapt_one's weight update, its operations as they are there."""
-    for j in range(i, Ku):
-        k = kappa[i, j]
-        t = theta[i, j] + g * k
-        lo = lower[i, j]
-        hi = upper[i, j]
-        t = lo if t < lo else t
-        t = hi if t > hi else t
-        theta[i, j] = t
 
 
 @njit(inline="always", **_STEP)

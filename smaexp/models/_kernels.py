@@ -190,15 +190,22 @@ def _kp_adapt_one(kappa, theta, s, inv_a, state, u, y, dt_gamma, lower, upper, r
     for i in range(Ku):
         if kappa[i, i] == 0.0:
             continue
-        for j in range(i, Ku):
-            k = kappa[i, j]
-            t = theta[i, j] + g * k
-            lo = lower[i, j]
-            hi = upper[i, j]
-            t = lo if t < lo else t
-            t = hi if t > hi else t
-            theta[i, j] = t
+        _update_row(kappa, theta, lower, upper, g, i, Ku)
     return e
+
+
+@njit(inline="always", **_STEP)
+def _update_row(kappa, theta, lower, upper, g, i, Ku):
+    """Row i of the weight update eq. (26) with projection onto [lower, upper] (also the
+    compiled loop's fused update and probe, smaexp.compiled._loop_kp)."""
+    for j in range(i, Ku):
+        k = kappa[i, j]
+        t = theta[i, j] + g * k
+        lo = lower[i, j]
+        hi = upper[i, j]
+        t = lo if t < lo else t
+        t = hi if t > hi else t
+        theta[i, j] = t
 
 
 @njit(**_STEP)
