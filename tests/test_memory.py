@@ -407,6 +407,51 @@ def test_weights_stream_in_parts_and_merge_to_the_whole_history(tmp_path):
     assert pq.read_table(tmp_path / "e" / "weights.parquet").column_names == ["t", "c0", "c1", "c2"]
 
 
+def _write_weights(run_dir, fail_stream=False, streams=None):
+    t = np.arange(30) * 0.1
+    W = np.random.default_rng(2).normal(size=(30, 4))
+    ctrl = _Drains(t, W)
+    writer = WeightsWriter(ctrl, run_dir, "run-s", durable=False)
+    if fail_stream:
+        writer._stream_failed = True  # as after a stream that raised: the parts are the record
+    for m in (7, 11, 5):
+        ctrl.record(m)
+        writer.collect()
+        writer.flush()
+        assert (run_dir / ".weights.parquet.stream.tmp").exists() == (not fail_stream if streams is None else streams)
+    ctrl.record(100)
+    assert writer.close() == "weights.parquet"
+    assert sorted(p.name for p in run_dir.iterdir()) == ["weights.parquet"]  # no parts, no stream left
+    return pq.read_table(run_dir / "weights.parquet"), t, W
+
+
+def test_streamed_weights_close_merges_nothing_and_equal_the_merged_file(tmp_path, monkeypatch):
+    (tmp_path / "merged").mkdir()
+    merged, t, W = _write_weights(tmp_path / "merged", fail_stream=True)
+
+    def no_merge(*a, **k):
+        raise AssertionError("the close merged the parts")
+
+    monkeypatch.setattr(dataset, "compact", no_merge)
+    (tmp_path / "streamed").mkdir()
+    streamed, _, _ = _write_weights(tmp_path / "streamed")
+    assert streamed.equals(merged) and streamed.schema.metadata == merged.schema.metadata
+    assert np.array_equal(streamed.column("t").to_numpy(), t)
+    assert np.array_equal(np.column_stack([streamed.column(c).to_numpy() for c in streamed.column_names[1:]]), W)
+
+
+def test_a_failing_weights_stream_falls_back_to_the_parts(tmp_path, monkeypatch):
+    from smaexp.store import streamed
+
+    def broken(self, table):
+        raise OSError("disk full")
+
+    monkeypatch.setattr(streamed.StreamedDataset, "add", broken)
+    got, t, W = _write_weights(tmp_path, streams=False)
+    assert np.array_equal(got.column("t").to_numpy(), t)
+    assert np.array_equal(np.column_stack([got.column(c).to_numpy() for c in got.column_names[1:]]), W)
+
+
 def test_wide_weights_merge_in_row_groups_bounded_in_bytes(tmp_path, monkeypatch):
     # KP's weights are 1 + K(K+1)/2 columns (191 for K = 19): row groups of 65536 rows were
     # 100 MB held by the merge at a long run's close (sine_kp 6000 s: 328 -> 444 MiB peak)
@@ -467,6 +512,8 @@ def test_repair_merges_parts_left_by_a_killed_run(tmp_path):
     for parts, target in ((store.PARTS, store.SIGNALS), ("weights.parts", "weights.parquet")):
         (run_dir / parts).mkdir()
         shutil.move(run_dir / target, run_dir / parts / "part-00000.parquet")
+    for stale in (".signals.parquet.stream.tmp", ".weights.parquet.stream.tmp"):  # no footer
+        (run_dir / stale).write_bytes(b"PAR1 and no footer")
     meta = store.read_meta(run_dir)
     meta.update(status="running", process={"pid": 2 ** 22 + 1, "host": meta["process"]["host"]})
     store.write_meta(run_dir, meta)
@@ -475,6 +522,7 @@ def test_repair_merges_parts_left_by_a_killed_run(tmp_path):
     assert store.load_signals(run_dir).equals(df)
     assert pq.read_table(run_dir / "weights.parquet").equals(w)
     assert not (run_dir / "weights.parts").exists()
+    assert not list(run_dir.glob(".*.tmp"))
     assert math.isfinite(out.meta["metrics"]["rms_error"])
 
 

@@ -41,10 +41,10 @@ class WeightBuffer:
             self.rows = np.zeros((cap, self.n_weights + 1))
 
     def flush(self, ctrl, wn: np.ndarray) -> None:
-        rec, viewer, nw = ctrl._weights, ctrl._viewer, self.n_weights
-        for i in range(int(wn[0])):
+        rec, viewer, nw, n = ctrl._weights, ctrl._viewer, self.n_weights, int(wn[0])
+        rec.extend(self.t[:n], self.rows[:n, :nw])
+        for i in range(n if viewer is not None else 0):
             t, row = float(self.t[i]), self.rows[i, :nw]
-            rec.append(t, row)
             if viewer is not None:
                 pred = float(self.rows[i, nw])
                 viewer.write_model(t, _matrix(ctrl, row), pred if pred == pred else None)

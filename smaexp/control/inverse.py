@@ -187,6 +187,7 @@ class InverseKPController(InverseBase):
         self._wire = command_history == "wire"
         self._theta0 = model.theta_.copy()
         self._iu = np.triu_indices(K)
+        self._names = [f"theta_{i}_{j}" for i, j in zip(*self._iu)]  # (the session asks every block)
         self._id = model.new_memory()
         self._cmd = model.new_memory()
         self._init_common(temp_pid, adapt, mode, ambient_c, max_temperature_cmd_c,
@@ -216,7 +217,7 @@ class InverseKPController(InverseBase):
         return self.model.theta_[self._iu]
 
     def weight_names(self) -> list[str]:
-        return [f"theta_{i}_{j}" for i, j in zip(*self._iu)]
+        return list(self._names)
 
     def reset(self) -> None:
         """Initial weights back, both memories and the inner loop reset."""

@@ -124,17 +124,23 @@ class WeightRecorder:
         self.clear()
 
     def clear(self) -> None:
-        self._t: list[float] = []
+        self._t: list[np.ndarray] = []
         self._rows: list[np.ndarray] = []
 
     def append(self, t: float, w: np.ndarray) -> None:
-        self._t.append(t)
-        self._rows.append(np.array(w, dtype=float, copy=True))
+        self._t.append(np.array([t], dtype=float))
+        self._rows.append(np.array(w, dtype=float, copy=True).reshape(1, -1))
+
+    def extend(self, t: np.ndarray, W: np.ndarray) -> None:
+        """Many records at once: times ``t`` and one row of ``W`` per time (copied)."""
+        if len(t):
+            self._t.append(np.array(t, dtype=float, copy=True).reshape(-1))
+            self._rows.append(np.array(W, dtype=float, copy=True).reshape(len(self._t[-1]), -1))
 
     def history(self) -> tuple[np.ndarray, np.ndarray]:
         if not self._t:
             return np.zeros(0), np.zeros((0, self.n_weights))
-        return np.asarray(self._t, dtype=float), np.vstack(self._rows)
+        return np.concatenate(self._t), np.concatenate(self._rows)
 
     def drain(self) -> tuple[np.ndarray, np.ndarray]:
         out = self.history()

@@ -32,8 +32,9 @@ def repair(run_dir: Path) -> dict[str, Any]:
     if status in ("running", "completed") or not (run_dir / PARTS).is_dir():
         raise SmaexpError(f"run is {status} with no parts to merge: nothing to repair", file=str(run_dir))
     new_status = "aborted" if status == "incomplete" else status
-    for stale in run_dir.glob(f".{SIGNALS}.*.tmp"):  # a streamed dataset without its footer
-        stale.unlink(missing_ok=True)
+    for name in (SIGNALS, WEIGHTS_FILE):  # a streamed file without its footer
+        for stale in run_dir.glob(f".{name}.*.tmp"):
+            stale.unlink(missing_ok=True)
     shutil.rmtree(run_dir / PARTS_DONE, ignore_errors=True)  # parts of a dataset closed already
     compact(run_dir, {"smaexp.status": new_status})
     # an adaptive controller's weights, if any

@@ -134,7 +134,8 @@ def _execute(loaded, data_root, rerun, on_block, built, flag: StopFlag, on_note=
     meta.update(_plant_metadata(built.plant))  # a rig: its identity (and a PWM rig's supply_v)
     store.write_meta(run_dir, meta)
 
-    weights = WeightsWriter(built.controller, run_dir, run_id) if has_artifacts(built.controller) else None
+    weights = (WeightsWriter(built.controller, run_dir, run_id, durable=pacer is not None)
+               if has_artifacts(built.controller) else None)
 
     def heartbeat(sink: store.ParquetSink) -> None:  # (in a worker thread when offloaded)
         meta["heartbeat_unix"] = time.time()
@@ -201,6 +202,8 @@ def _execute(loaded, data_root, rerun, on_block, built, flag: StopFlag, on_note=
     except KeyboardInterrupt:
         # a second signal during cleanup: keep what is on disk (parts stay readable), say so
         parquet.discard_stream()
+        if weights is not None:
+            weights.discard_stream()
         parquet_rows = parquet.rows_written
         meta.update(status="aborted", end_time=store.now_iso(), n_samples=parquet_rows,
                     interrupt=(result.interrupt if result else None) or flag.signal,
@@ -215,6 +218,8 @@ def _execute(loaded, data_root, rerun, on_block, built, flag: StopFlag, on_note=
         except OSError:
             pass
         parquet.discard_stream()
+        if weights is not None:
+            weights.discard_stream()
         meta.update(status="failed", end_time=store.now_iso(), n_samples=parquet.rows_written,
                     reason=(result.reason + "; " if result and result.reason else "") + reason)
         try:
@@ -242,6 +247,8 @@ def _close(run_dir: Path, meta: dict, built: Built, sinks: list, result: LoopRes
     if skip_compact:  # parts left as they are (a second signal): `smaexp runs --repair` merges them
         parquet.flush()
         parquet.discard_stream()
+        if weights is not None:
+            weights.discard_stream()
         n_samples = store.signals_rows(run_dir)
     else:
         n_samples = parquet.close(result.status)

@@ -8,9 +8,12 @@ themselves do no I/O: they hand over their weight records and ``models()``).
   and, with a rate model, ``rate_c0..`` (eq. (42)). The schema metadata says which
   (``smaexp.kind``, ``smaexp.layout``). Written as the run goes (:class:`WeightsWriter`): the
   controller's records (``drain_weights()``, taken after every block) become a part file
-  ``weights.parts/part-NNNNN.parquet`` each time the dataset is flushed, merged into
-  ``weights.parquet`` at close like the dataset's parts; a controller without
-  ``drain_weights`` hands over its whole ``weights_history()`` at close instead.
+  ``weights.parts/part-NNNNN.parquet`` each time the dataset is flushed (the record of a run
+  that dies), and the same rows are streamed into ``weights.parquet`` itself, as the dataset
+  is (a hidden temporary file the close completes and renames, so the close merges nothing;
+  the parts are merged only where the stream cannot: it failed, or ``smaexp runs --repair``);
+  a controller without ``drain_weights`` hands over its whole ``weights_history()`` at close
+  instead.
 - ``models/inverse_kp.json`` (or ``models/inverse_glomap.json`` and
   ``models/inverse_glomap_rate.json``): the final model as a model file
   (:func:`smaexp.models.files.save_model`) with provenance: the run id, input column
@@ -27,6 +30,8 @@ themselves do no I/O: they hand over their weight records and ``models()``).
 from __future__ import annotations
 
 import math
+import shutil
+import threading
 from pathlib import Path
 
 import numpy as np
@@ -36,6 +41,7 @@ import pyarrow.parquet as pq
 from smaexp.metrics.sums import ChunkedSum
 from smaexp.models.files import save_model
 from smaexp.store import dataset
+from smaexp.store.streamed import StreamedDataset
 from smaexp.fileio import atomic_write
 
 WEIGHTS_FILE = "weights.parquet"
@@ -53,18 +59,21 @@ def has_artifacts(ctrl) -> bool:
 
 
 class WeightsWriter:
-    """``weights.parquet`` of ``ctrl``, written in parts as the run goes (module docstring).
+    """``weights.parquet`` of ``ctrl``, written as the run goes (module docstring).
 
     ``collect()`` takes the controller's records since the last call (``drain_weights()``;
     the session calls it after every block, in the loop's thread, the controller's own);
-    ``flush()`` writes what was collected as one part file (at every flush of the dataset,
-    possibly in the dataset's writer thread); ``close()`` collects and writes the rest and
-    merges the parts. Memory: the records of one flush interval.
+    ``flush()`` writes what was collected as one part file and into the streamed file (at
+    every flush of the dataset, possibly in the dataset's writer thread; with ``durable`` each
+    part is fsynced, as the dataset's are); ``close()`` collects and writes the rest and
+    completes the streamed file (or merges the parts). Memory: the records of one flush
+    interval and one row group.
     """
 
-    def __init__(self, ctrl, run_dir, run_id: str):
+    def __init__(self, ctrl, run_dir, run_id: str, *, durable: bool = True):
         self.ctrl = ctrl
         self.run_dir = Path(run_dir)
+        self.durable = durable
         layout = ("upper triangle of theta[i, j], i <= j" if ctrl.kind == "kp"
                   else "GLO-MAP coefficients, node-major (eq. 37)")
         self.metadata = {"smaexp.kind": ctrl.kind, "smaexp.layout": layout, "smaexp.run_id": run_id,
@@ -72,6 +81,10 @@ class WeightsWriter:
         self.streams = hasattr(ctrl, "drain_weights")
         self._pending: list[tuple] = []
         self._n_parts = 0
+        self._rows = 0       # rows in the parts
+        self._stream: StreamedDataset | None = None
+        self._stream_failed = False
+        self._lock = threading.Lock()  # the stream: a writer thread's flush, the loop's discard
 
     def _table(self, t, W, names) -> pa.Table:
         cols = [dataset.f64_array(np.asarray(t, dtype=np.float64))]
@@ -96,16 +109,54 @@ class WeightsWriter:
         parts = self.run_dir / WEIGHTS_PARTS
         parts.mkdir(exist_ok=True)
         atomic_write(parts / f"part-{self._n_parts:05d}.parquet",
-                     lambda tmp: pq.write_table(table, tmp, **dataset.PART_OPTIONS))
+                     lambda tmp: pq.write_table(table, tmp, **dataset.PART_OPTIONS), sync=self.durable)
         self._n_parts += 1
+        self._rows += table.num_rows
+        self._add_to_stream(table)
+
+    def _add_to_stream(self, table: pa.Table) -> None:
+        with self._lock:
+            if self._stream_failed:
+                return
+            try:
+                if self._stream is None:
+                    self._stream = StreamedDataset(
+                        self.run_dir, table.schema, sync=True, name=WEIGHTS_FILE,
+                        row_group_rows=dataset.rows_per_group(table.num_columns),  # flat in run length
+                        write_options=dataset.WRITE_OPTIONS)
+                self._stream.add(table)
+            except Exception:  # noqa: BLE001 - the parts hold every row: the close merges them
+                self._drop_stream()
+
+    def _drop_stream(self) -> None:
+        stream, self._stream, self._stream_failed = self._stream, None, True
+        if stream is not None:
+            stream.discard()
+
+    def discard_stream(self) -> None:
+        """Drop the streamed file (the run ends without a close: its parts are the record)."""
+        with self._lock:
+            self._drop_stream()
 
     def close(self) -> str:
-        """Write ``weights.parquet`` (from the parts, or from ``weights_history()``); returns
-        its name in the run folder."""
+        """Write ``weights.parquet`` (the streamed file completed, or the parts merged, or from
+        ``weights_history()``); returns its name in the run folder."""
         target = self.run_dir / WEIGHTS_FILE
         if self.streams:
             self.collect()
             self.flush()
+            with self._lock:
+                stream, self._stream = self._stream, None
+            if stream is not None and stream.received == self._rows:
+                try:
+                    stream.finish(target, {})
+                except BaseException:
+                    stream.discard()  # the parts hold every row
+                    raise
+                shutil.rmtree(self.run_dir / WEIGHTS_PARTS, ignore_errors=True)
+                return WEIGHTS_FILE
+            if stream is not None:
+                stream.discard()
             rows = dataset.rows_per_group(1 + len(self.ctrl.weight_names()))  # flat in run length
             if dataset.compact(self.run_dir, parts_dir=WEIGHTS_PARTS, target=WEIGHTS_FILE,
                                row_group_rows=rows) is not None:

@@ -10,6 +10,8 @@ Layout of one run (``<data>/runs/<run_id>/``)::
     spec.yaml           the resolved spec
     meta.json           identity, status, provenance, timing, metrics (atomic rewrites)
     models/             model files a run produced
+    weights.parquet     an adaptive controller's weights (streamed and renamed as the dataset,
+                        from .weights.parquet.stream.tmp; weights.parts/ as signals.parts/)
 
 The dataset itself (the Parquet sink, the merge of the parts, reading it a row group at a
 time) is :mod:`smaexp.store.dataset`; its names are re-exported here.
