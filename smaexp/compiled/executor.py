@@ -52,6 +52,7 @@ from ..plants.sensors import BLOCK
 from ..safety import Safety
 from . import _loop_block, _loop_faults, _loop_kernel, _loop_kp, _loop_kppi, _loop_oracle
 from . import _loop_kernel as L
+from ..loop.ahead import submit as submit_ahead
 from ..loop.steps import PythonSteps
 from .coverage import unsupported
 from .plant import pack_plant
@@ -151,6 +152,11 @@ def choose(plant, controller, safety, stop, dt, *, pacer=None, want: str | None 
 
 # -- the executor -------------------------------------------------------------------------------
 
+def _normals(rng, count: int) -> list[np.ndarray]:
+    """``count`` chunks of BLOCK standard normals from ``rng``, as the Python sensor draws them."""
+    return [rng.standard_normal(BLOCK) for _ in range(count)]
+
+
 def _f(x) -> float:
     return math.nan if x is None else float(x)
 
@@ -162,6 +168,9 @@ class CompiledSteps:
 
     chunk = 1 << 20
     block_rows = 16384
+    #: the next block's reference and normals are made on a helper thread while a block runs
+    #: (smaexp.loop.ahead)
+    prefetch = True
     _no_rows = np.zeros((0, 5))
 
     def __init__(self, plant, controller, safety, stop, dt: float):
@@ -196,6 +205,7 @@ class CompiledSteps:
     def start(self, seed: int | None) -> None:
         p, c, s = self.plant, self.controller, self.safety
         meas = p.reset(seed=seed)
+        self._ahead: list = [None, None]  # chunks of normals drawn ahead, per sensor
         c.reset()
         pack_plant(self, meas, CAPACITY)
         self._pack_safety(s)
@@ -229,23 +239,43 @@ class CompiledSteps:
 
     def _draw(self, m: int) -> None:
         """At least ``m`` normals ahead for each sensor, drawn BLOCK at a time from its own
-        Generator exactly as the Python sensor draws them."""
+        Generator exactly as the Python sensor draws them (the chunks drawn ahead first, see
+        :meth:`_draw_ahead`, then more if they are not enough: the Generator's order)."""
         for j in range(len(self._rngs)):  # (a replay has no sensors)
             z, i = self.z[j], int(self.zi[j])
             if z.size - i >= m:
                 continue
             parts = [z[i:]]
             have = z.size - i
+            drawn, self._ahead[j] = self._ahead[j], None
+            if drawn is not None:
+                chunks = drawn.result()
+                parts += chunks
+                have += BLOCK * len(chunks)
             while have < m:
                 parts.append(self._rngs[j].standard_normal(BLOCK))
                 have += BLOCK
             self.z[j] = np.concatenate(parts)
             self.zi[j] = 0
 
+    def _draw_ahead(self, m: int, m_next: int) -> None:
+        """The chunks the next block (``m_next`` steps after these ``m``) will need, drawn on the
+        helper thread while this block runs (:mod:`smaexp.loop.ahead`); one batch at a time
+        per sensor, taken by :meth:`_draw` before it draws anything itself, so each Generator
+        gives the same numbers in the same order."""
+        for j in range(len(self._rngs)):
+            if self._ahead[j] is not None:
+                continue
+            short = (m_next + 1) - (self.z[j].size - int(self.zi[j]) - m)
+            if short > 0:
+                self._ahead[j] = submit_ahead(_normals, self._rngs[j], -(-short // BLOCK))
+
     def run(self, k: int, ref: np.ndarray, i: int, m: int) -> int:
         if m <= 0:
             return 0
         self._draw(m + 1)
+        if self.prefetch:
+            self._draw_ahead(m, self.block_rows)
         need = self._n + m + 1
         if need > self._out.shape[1]:
             out = np.empty((L.NCOL, max(need, 2 * self._out.shape[1])))

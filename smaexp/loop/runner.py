@@ -30,6 +30,7 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from ..protocols import Channel, Controller, Plant, PlantFault, Sink
+from .ahead import submit as submit_ahead
 from .reference import NonFiniteReference, as_reference, first_not_finite
 from .steps import PythonSteps
 
@@ -196,13 +197,23 @@ def run_loop(*, reference, dt: float, plant: Plant, controller: Controller,
         if on_block is not None:
             on_block(k1, n)
 
+    # an executor that takes whole blocks without the GIL (the compiled one): the next block's
+    # reference is evaluated on a helper thread meanwhile (smaexp.loop.ahead; same values)
+    next_ref = None  # (k0, k1, future of refs.values(k0, k1))
+    prefetch = bool(getattr(ex, "prefetch", False)) and pacer is None and pace is None
     try:
         ex.start(seed)
         t_start = t_block = time.perf_counter()
         bad = None
         while k < n:
             k1 = min(k + block, n)
-            r, r0 = refs.values(k, k1), k
+            if next_ref is not None and next_ref[:2] == (k, k1):
+                r = next_ref[2].result()
+            else:  # (none, or for a block that ended early: it starts elsewhere)
+                r = refs.values(k, k1)
+            r0, next_ref = k, None
+            if prefetch and k1 < n:
+                next_ref = (k1, min(k1 + block, n), submit_ahead(refs.values, k1, min(k1 + block, n)))
             bad = first_not_finite(r)
             if bad is not None:  # run up to it, then fail
                 k1 = k + bad

@@ -1,0 +1,92 @@
+"""Work done ahead on the helper thread (smaexp.loop.ahead): the next block's reference in the
+loop, the sensors' next normals in the compiled executor. The values must be those made without
+it, bit for bit, whatever the blocks do; the helper thread must exist in a forked child."""
+
+from __future__ import annotations
+
+import multiprocessing
+from pathlib import Path
+
+import numpy as np
+
+from smaexp.build import build
+from smaexp.compiled.executor import CompiledSteps
+from smaexp.loop import ahead
+from smaexp.loop.runner import StopFlag, run_loop
+from smaexp.loop.steps import PythonSteps
+from smaexp.spec import load_spec
+
+ROOT = Path(__file__).resolve().parent.parent
+PI_SINE = ROOT / "experiments" / "thesis" / "sine_pi.yaml"
+
+
+class _Sink:
+    def __init__(self):
+        self.blocks = []
+
+    def write(self, block):
+        self.blocks.append({k: np.array(v, copy=True) for k, v in block.items()})
+
+    def columns(self):
+        return {k: np.concatenate([b[k] for b in self.blocks]) for k in self.blocks[0]}
+
+
+def _run(cls, *, duration=9.0, block_rows=4096, max_block_wall_s=0.1, prefetch=None):
+    loaded = load_spec(PI_SINE, [f"duration={duration}"])
+    b = build(loaded)
+    stop = StopFlag()
+    ex = cls(b.plant, b.controller, b.safety, stop, b.dt)
+    if prefetch is not None:
+        ex.prefetch = prefetch
+    sink = _Sink()
+    res = run_loop(reference=b.reference, n_steps=b.n_steps, dt=b.dt, plant=b.plant, controller=b.controller,
+                   safety=b.safety, sinks=[sink], seed=loaded.spec.seed, stop=stop, executor=ex,
+                   block_rows=block_rows, max_block_wall_s=max_block_wall_s)
+    assert res.status == "completed"
+    return sink.columns(), len(sink.blocks)
+
+
+def _same(a, b):
+    assert a.keys() == b.keys()
+    for k in a:
+        assert np.array_equal(a[k], b[k], equal_nan=True), k
+
+
+def test_the_compiled_loop_gives_the_same_bits_with_and_without_work_ahead():
+    # 9 s in blocks of 4096 steps: three blocks and a short one, the sensors' normals drawn
+    # ahead in chunks of 4096 across block edges
+    on, n_on = _run(CompiledSteps, prefetch=True)
+    off, n_off = _run(CompiledSteps, prefetch=False)
+    assert n_on == n_off == 3
+    _same(on, off)
+    assert np.std(on["temperature"] - on["temperature_true"]) > 0  # the noise is there
+
+
+class _Chunked(PythonSteps):
+    """The Python stepper asking for the reference ahead, in calls of 100 steps."""
+    prefetch = True
+    chunk = 100
+
+
+def test_a_block_that_ends_early_does_not_take_the_reference_made_ahead():
+    # max_block_wall_s = 0: every block ends after its first call of 100 steps, so the
+    # reference made ahead for [k1, k1 + block) is never the block that follows
+    early, n_early = _run(_Chunked, duration=2.0, block_rows=1000, max_block_wall_s=0.0)
+    whole, _ = _run(PythonSteps, duration=2.0, block_rows=1000)
+    assert n_early == 20
+    _same(early, whole)
+
+
+def _in_child(q):
+    q.put(ahead.submit(sum, [1, 2, 3]).result(timeout=10))
+
+
+def test_the_helper_thread_is_made_again_in_a_forked_child():
+    assert ahead.submit(pow, 2, 10).result(timeout=10) == 1024  # the parent's thread exists
+    ctx = multiprocessing.get_context("fork")
+    q = ctx.Queue()
+    p = ctx.Process(target=_in_child, args=(q,))
+    p.start()
+    p.join(30)
+    assert p.exitcode == 0
+    assert q.get(timeout=5) == 6
