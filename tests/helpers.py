@@ -56,12 +56,12 @@ def closed_loop(ctrl, reference, dt, seed, **wire):
 def wait_for_parts(root: Path, proc: subprocess.Popen | None = None, parts: int = 1, *, runs: int = 1,
                    where: str = "runs/*", timeout: float = 60.0) -> list[Path]:
     """The run folders under ``root`` matching ``where`` once ``runs`` of them have ``parts``
-    part files (``signals.parts/part-*.parquet``) on disk; fails if ``proc`` ends first or
+    part files (``signals.parts/part-*``) on disk; fails if ``proc`` ends first or
     nothing is there within ``timeout`` s (a hang guard, not a timing claim)."""
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         dirs = sorted(d for d in root.glob(where)
-                      if len(list(d.glob("signals.parts/part-*.parquet"))) >= parts)
+                      if len(list(d.glob("signals.parts/part-*"))) >= parts)
         if len(dirs) >= runs:
             return dirs
         if proc is not None and proc.poll() is not None:

@@ -214,8 +214,8 @@ def test_a_bool_channel_is_a_parquet_boolean_in_the_stream_the_parts_and_their_m
     sink.write({"t": np.arange(4.0, 6.0), "x": np.ones(2), "ok": np.array([1.0, 1.0])})
     sink.flush()
     want = [True, False, True, False, True, True]  # NaN (a fault row's flag) is false
-    parts = sorted((tmp_path / dataset.PARTS).glob("part-*.parquet"))
-    assert [pq.read_table(p).column("ok").to_pylist() for p in parts] == [want[:4], want[4:]]
+    parts = sorted((tmp_path / dataset.PARTS).glob("part-*"))
+    assert [dataset.read_part(p).column("ok").to_pylist() for p in parts] == [want[:4], want[4:]]
     assert sink.kept["ok"].tolist()[:3] == [1.0, 0.0, 1.0]  # the metrics' copies stay floats
     rows = sink.close("completed")
     table = pq.read_table(tmp_path / dataset.SIGNALS)

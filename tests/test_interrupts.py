@@ -67,14 +67,14 @@ def test_sigkill_leaves_readable_parts_and_incomplete_listing(tmp_path, data_roo
     assert meta["status"] == "running"  # nobody could update it...
     rows = {r["run_id"]: r for r in store.list_runs(data_root)}
     assert rows[meta["run_id"]]["status"] == "incomplete"  # ...but the listing knows
-    df = store.load_signals(run_dir)  # every part is a complete Parquet file
+    df = store.load_signals(run_dir)  # every part is a complete file
     assert len(df) > 0
     assert np.allclose(np.diff(df["t"].to_numpy()), 0.001)
     # parts are written every flush interval of wall time while the run goes on, so the kill
     # loses at most about one interval: the bound is the interval plus the slowest interval
     # between two parts measured on this machine in this run (a loaded machine only widens
     # both), so a writer that stopped flushing after its first parts fails it
-    parts = sorted((run_dir / "signals.parts").glob("part-*.parquet"))
+    parts = sorted((run_dir / "signals.parts").glob("part-*"))
     assert len(parts) >= 3
     writes = sorted(p.stat().st_mtime for p in parts)
     slowest = max(np.diff(writes))

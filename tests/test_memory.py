@@ -322,9 +322,9 @@ def _sink_with_parts(run_dir, n_rows, part_rows, stream=False):
 
 def test_compact_streams_parts_into_whole_row_groups(tmp_path):
     sink = _sink_with_parts(tmp_path, 150_000, part_rows=7000)
-    parts = sorted((tmp_path / store.PARTS).glob("part-*.parquet"))
+    parts = sorted((tmp_path / store.PARTS).glob("part-*"))
     assert len(parts) > 10
-    want = pa.concat_tables([pq.read_table(p) for p in parts])
+    want = pa.concat_tables([dataset.read_part(p) for p in parts])
     assert sink.close("completed") == 150_000
     f = pq.ParquetFile(tmp_path / store.SIGNALS)
     assert [f.metadata.row_group(i).num_rows for i in range(f.metadata.num_row_groups)] == [65536, 65536, 18928]
@@ -394,7 +394,7 @@ def test_weights_stream_in_parts_and_merge_to_the_whole_history(tmp_path):
         ctrl.record(m)
         writer.collect()
         writer.flush()
-    assert len(list((tmp_path / "weights.parts").glob("part-*.parquet"))) == 3  # none for nothing
+    assert len(list((tmp_path / "weights.parts").glob("part-*"))) == 3  # none for nothing
     ctrl.record(100)
     assert writer.close() == "weights.parquet"
     got = pq.read_table(tmp_path / "weights.parquet")

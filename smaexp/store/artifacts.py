@@ -8,7 +8,7 @@ themselves do no I/O: they hand over their weight records and ``models()``).
   and, with a rate model, ``rate_c0..`` (eq. (42)). The schema metadata says which
   (``smaexp.kind``, ``smaexp.layout``). Written as the run goes (:class:`WeightsWriter`): the
   controller's records (``drain_weights()``, taken after every block) become a part file
-  ``weights.parts/part-NNNNN.parquet`` each time the dataset is flushed (the record of a run
+  ``weights.parts/part-NNNNN.arrow`` each time the dataset is flushed (the record of a run
   that dies), and the same rows are streamed into ``weights.parquet`` itself, as the dataset
   is (a hidden temporary file the close completes and renames, so the close merges nothing;
   the parts are merged only where the stream cannot: it failed, or ``smaexp runs --repair``);
@@ -108,8 +108,7 @@ class WeightsWriter:
                             np.concatenate([p[1] for p in pending]), pending[0][2])
         parts = self.run_dir / WEIGHTS_PARTS
         parts.mkdir(exist_ok=True)
-        atomic_write(parts / f"part-{self._n_parts:05d}.parquet",
-                     lambda tmp: pq.write_table(table, tmp, **dataset.PART_OPTIONS), sync=self.durable)
+        dataset.write_part(parts / dataset.part_name(self._n_parts), table, sync=self.durable)
         self._n_parts += 1
         self._rows += table.num_rows
         self._add_to_stream(table)

@@ -4,7 +4,8 @@ Layout of one run (``<data>/runs/<run_id>/``)::
 
     signals.parquet     the dataset (written as the run goes under a hidden temporary name,
                         .signals.parquet.stream.tmp, and renamed when the run closes)
-    signals.parts/      part-NNNNN.parquet, each a complete Parquet file, written while the run
+    signals.parts/      part-NNNNN.arrow, each a complete Arrow IPC file (.parquet from earlier
+                        versions, read too), written while the run
                         goes (at least once a second of wall time): the record of a run that
                         dies; removed once signals.parquet is in place
     spec.yaml           the resolved spec

@@ -3,7 +3,10 @@ parts into ``signals.parquet``, and reading it back (whole, or a row group at a 
 
 Why parts: a Parquet file is readable only once its footer is written at close. A run that is
 killed (SIGKILL, a crash, a power cut) must keep what it had, so rows go into small complete
-part files (``signals.parts/part-NNNNN.parquet``); the readers here read either form. The same
+part files (``signals.parts/part-NNNNN.arrow``: Arrow IPC files, uncompressed, as cheap to
+write as a copy of the rows: a third of an uncompressed Parquet part's cost, which was the
+writer thread's largest item; ``part-NNNNN.parquet`` from earlier versions are read as well);
+the readers here read the dataset or its parts. The same
 rows are streamed into the dataset itself as the run goes
 (:class:`~smaexp.store.streamed.StreamedDataset`: row groups into a hidden temporary file that
 the close completes and renames), so a run that closes has nothing to merge; :func:`compact`
@@ -28,6 +31,7 @@ import pyarrow.parquet as pq
 from ..errors import DataFileError
 from ..protocols import Channel
 from ..fileio import atomic_write
+from .parts import is_parquet, part_files, part_name, pieces, read_part, rows_of, schema_of, write_part  # noqa: F401
 from .streamed import RowGroups, StreamedDataset
 
 SIGNALS = "signals.parquet"
@@ -37,9 +41,6 @@ PARTS_DONE = ".signals.parts.done"
 #: Parquet writer options of the dataset: no dictionary encoding (float samples rarely repeat:
 #: pyarrow's dictionary attempt made writing 5x slower and the file 10 % larger)
 WRITE_OPTIONS = {"use_dictionary": False}
-#: the parts (read once by the merge, then removed) are not compressed: half the cost to write
-#: and to read back
-PART_OPTIONS = {**WRITE_OPTIONS, "compression": "none"}
 
 # ---------------------------------------------------------------------------- writing
 
@@ -184,8 +185,7 @@ class ParquetSink:
     def flush(self) -> None:
         if self._buffered:
             table = pa.concat_tables(self._tables)
-            part = self.run_dir / PARTS / f"part-{self._n_parts:05d}.parquet"
-            atomic_write(part, lambda tmp: pq.write_table(table, tmp, **PART_OPTIONS), sync=self.durable)
+            write_part(self.run_dir / PARTS / part_name(self._n_parts), table, sync=self.durable)
             self._n_parts += 1
             self.rows_written += table.num_rows
             self.last_t = float(table.column("t")[table.num_rows - 1].as_py()) if "t" in self.names \
@@ -294,12 +294,12 @@ def compact(run_dir: Path, metadata: Mapping[str, str] | None = None, *,
     """
     run_dir = Path(run_dir)
     parts_path = run_dir / parts_dir
-    parts = sorted(parts_path.glob("part-*.parquet")) if parts_path.is_dir() else []
+    parts = part_files(parts_path)
     if not parts:
         if parts_path.is_dir():
             shutil.rmtree(parts_path, ignore_errors=True)
         return None
-    schema = pq.read_schema(parts[0])
+    schema = schema_of(parts[0])
     if metadata:
         md = dict(schema.metadata or {})
         md.update({k.encode(): str(v).encode() for k, v in metadata.items()})
@@ -318,7 +318,7 @@ def compact(run_dir: Path, metadata: Mapping[str, str] | None = None, *,
                     rows += table.num_rows
 
             for part in parts:  # one part at a time: memory holds a part and a row group
-                put(groups.add(pq.ParquetFile(part).read()))  # (read_table imports pandas)
+                put(groups.add(read_part(part)))
             put(groups.rest())
 
     atomic_write(run_dir / target, write)
@@ -333,7 +333,12 @@ def _dataset_files(run_dir: Path) -> list[Path]:
     target = run_dir / SIGNALS
     if target.exists():
         return [target]
-    return sorted((run_dir / PARTS).glob("part-*.parquet"))
+    return part_files(run_dir / PARTS)
+
+
+def has_dataset(run_dir: Path) -> bool:
+    """Whether the run has ``signals.parquet`` or parts of it."""
+    return bool(_dataset_files(Path(run_dir)))
 
 
 def _corrupt(exc: Exception, file: Path) -> DataFileError:
@@ -347,7 +352,7 @@ def read_signals_table(run_dir: Path) -> pa.Table:
     files = _dataset_files(run_dir)
     try:
         if files:
-            return pa.concat_tables([pq.read_table(p) for p in files])
+            return pa.concat_tables([read_part(p) for p in files])
     except (OSError, pa.ArrowException) as exc:
         raise _corrupt(exc, run_dir / SIGNALS) from None
     raise DataFileError("run has no dataset (no signals.parquet and no parts)", file=str(run_dir))
@@ -360,7 +365,7 @@ def signals_schema(run_dir: Path) -> pa.Schema:
     if not files:
         raise DataFileError("run has no dataset (no signals.parquet and no parts)", file=str(run_dir))
     try:
-        return pq.read_schema(files[0])
+        return schema_of(files[0])
     except (OSError, pa.ArrowException) as exc:
         raise _corrupt(exc, files[0]) from None
 
@@ -368,7 +373,7 @@ def signals_schema(run_dir: Path) -> pa.Schema:
 def signals_rows(run_dir: Path) -> int:
     """The dataset's number of rows, from the file footers (0 if there is no dataset)."""
     try:
-        return sum(pq.ParquetFile(p).metadata.num_rows for p in _dataset_files(Path(run_dir)))
+        return sum(rows_of(p) for p in _dataset_files(Path(run_dir)))
     except (OSError, pa.ArrowException) as exc:
         raise _corrupt(exc, Path(run_dir) / SIGNALS) from None
 
@@ -377,11 +382,15 @@ def last_value(run_dir: Path, column: str) -> float:
     """The last row's value of ``column`` (reads one row group); NaN if there are no rows."""
     for path in reversed(_dataset_files(Path(run_dir))):
         try:
-            f = pq.ParquetFile(path)
-            for g in reversed(range(f.metadata.num_row_groups)):
-                if f.metadata.row_group(g).num_rows:
-                    col = f.read_row_group(g, columns=[column]).column(0)
-                    return float(col[len(col) - 1].as_py())
+            if is_parquet(path):
+                f = pq.ParquetFile(path)
+                pieces = (f.read_row_group(g, columns=[column]) for g in reversed(range(f.metadata.num_row_groups))
+                          if f.metadata.row_group(g).num_rows)
+            else:
+                pieces = (t for t in [read_part(path, [column])] if t.num_rows)
+            for piece in pieces:
+                col = piece.column(0)
+                return float(col[len(col) - 1].as_py())
         except (OSError, pa.ArrowException) as exc:
             raise _corrupt(exc, path) from None
     return float("nan")
@@ -391,7 +400,7 @@ def iter_signals(run_dir: Path, columns: Sequence[str] | None = None,
                  batch_rows: int = ROW_GROUP_ROWS):
     """The run's dataset in order, as dicts of float64 numpy arrays (``columns``, default all),
     at most ``batch_rows`` rows each: memory holds one row group whatever the run's length.
-    Reads ``signals.parquet`` or the parts of a dead run.
+    Reads ``signals.parquet`` or the parts of a dead run (a record batch at a time).
 
     Row group by row group (``read_row_group``), not ``ParquetFile.iter_batches``: with
     pyarrow 26 the latter keeps every batch it has read allocated until it is exhausted
@@ -403,9 +412,7 @@ def iter_signals(run_dir: Path, columns: Sequence[str] | None = None,
     cols = list(columns) if columns else None
     for path in files:
         try:
-            f = pq.ParquetFile(path)
-            for g in range(f.metadata.num_row_groups):
-                table = f.read_row_group(g, columns=cols)
+            for table in pieces(path, cols):
                 for batch in table.to_batches(max_chunksize=batch_rows):
                     yield {name: float_values(batch.column(i))
                            for i, name in enumerate(batch.schema.names)}

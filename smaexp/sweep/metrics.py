@@ -21,54 +21,41 @@ import numpy as np
 ERROR_METRICS = ("rms_error", "max_error", "mean_error")
 
 
-def dataset_files(run_dir: Path) -> list[Path]:
-    """``signals.parquet``, or the part files of a run that did not compact them."""
-    from ..store import catalog as store
-
-    target = Path(run_dir) / store.SIGNALS
-    if target.exists():
-        return [target]
-    return sorted((Path(run_dir) / store.PARTS).glob("part-*.parquet"))
-
-
 def error_stats_after(run_dir: Path, tracks: str, skip_s: float, batch_rows: int = 65536) -> dict[str, Any]:
     """``rms_error``, ``max_error``, ``mean_error``, ``n_samples``, ``n_ignored``, ``duration``
     of ``reference - tracks`` over the samples with ``t >= t[0] + skip_s`` (NaN samples ignored
     and counted, as in :func:`smaexp.metrics.core.error_stats`); {} when the dataset lacks
     the columns."""
-    import pyarrow.parquet as pq
-
-    from ..store.dataset import float_values  # not to_numpy: it imports pandas
+    from ..store.dataset import has_dataset, iter_signals, signals_schema
 
     n = ignored = 0
     sum_e = sum_e2 = 0.0
     max_e = -math.inf
     t_first = t_start = t_used0 = t_used1 = None
-    for f in dataset_files(run_dir):
-        pf = pq.ParquetFile(f)
-        if not {"t", "reference", tracks} <= set(pf.schema_arrow.names):
-            return {}
-        for batch in pf.iter_batches(batch_size=batch_rows, columns=["t", "reference", tracks]):
-            t = float_values(batch.column(0))
-            if not len(t):
-                continue
-            if t_first is None:
-                t_first = float(t[0])
-                t_start = t_first + skip_s
-            r = float_values(batch.column(1))
-            y = float_values(batch.column(2))
-            inside = t >= t_start
-            ok = inside & np.isfinite(r) & np.isfinite(y)
-            e = r[ok] - y[ok]
-            ignored += int(np.count_nonzero(inside)) - e.size
-            if e.size:
-                n += e.size
-                sum_e += float(np.sum(e))
-                sum_e2 += float(np.sum(e * e))
-                max_e = max(max_e, float(np.max(np.abs(e))))
-                tt = t[ok]
-                t_used0 = float(tt[0]) if t_used0 is None else t_used0
-                t_used1 = float(tt[-1])
+    if not has_dataset(run_dir) or not {"t", "reference", tracks} <= set(signals_schema(run_dir).names):
+        return {}
+    # one row group (or a part's record batch) at a time
+    for batch in iter_signals(run_dir, ["t", "reference", tracks], batch_rows=batch_rows):
+        t = batch["t"]
+        if not len(t):
+            continue
+        if t_first is None:
+            t_first = float(t[0])
+            t_start = t_first + skip_s
+        r = batch["reference"]
+        y = batch[tracks]
+        inside = t >= t_start
+        ok = inside & np.isfinite(r) & np.isfinite(y)
+        e = r[ok] - y[ok]
+        ignored += int(np.count_nonzero(inside)) - e.size
+        if e.size:
+            n += e.size
+            sum_e += float(np.sum(e))
+            sum_e2 += float(np.sum(e * e))
+            max_e = max(max_e, float(np.max(np.abs(e))))
+            tt = t[ok]
+            t_used0 = float(tt[0]) if t_used0 is None else t_used0
+            t_used1 = float(tt[-1])
     if t_first is None:
         return {}
     if n == 0:

@@ -1,0 +1,87 @@
+"""The part files of a run's dataset (and of its weights): the record of a run that dies, written
+as the run goes and merged or removed at its close (:mod:`smaexp.store.dataset`).
+
+A part is an Arrow IPC file (``part-NNNNN.arrow``, uncompressed): writing it is about a copy of
+its rows (measured: 25 ms for 601 000 rows of the PI sine's 12 columns, against 70 ms for an
+uncompressed Parquet part, which made the parts the writer thread's largest item). Parts
+written by earlier versions (``part-NNNNN.parquet``) are read as well, so a run killed under
+one is still repaired.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Sequence
+
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from ..fileio import atomic_write
+
+#: a part file's name: ``part-NNNNN`` and this (Arrow IPC file format, uncompressed)
+PART_SUFFIX = ".arrow"
+#: the parts' suffixes that are read (the Parquet parts of runs killed under earlier versions)
+_PART_SUFFIXES = (PART_SUFFIX, ".parquet")
+
+
+def part_name(i: int) -> str:
+    return f"part-{i:05d}{PART_SUFFIX}"
+
+
+def part_files(parts_dir: Path) -> list[Path]:
+    """The part files of ``parts_dir`` in the order written ([] if there is no such folder)."""
+    parts_dir = Path(parts_dir)
+    if not parts_dir.is_dir():
+        return []
+    return sorted((p for p in parts_dir.glob("part-*") if p.suffix in _PART_SUFFIXES), key=lambda p: p.name)
+
+
+def write_part(path: Path, table: pa.Table, *, sync: bool) -> None:
+    """``table`` as the part file ``path`` (atomically; fsynced with ``sync``)."""
+    def write(tmp: str) -> None:
+        with pa.OSFile(tmp, "wb") as sink, pa.ipc.new_file(sink, table.schema) as w:
+            w.write_table(table)
+    atomic_write(path, write, sync=sync)
+
+
+def is_parquet(path: Path) -> bool:
+    return path.suffix != PART_SUFFIX
+
+
+def read_part(path: Path, columns: Sequence[str] | None = None) -> pa.Table:
+    """A part file (or a dataset file) as a table, ``columns`` only if given."""
+    if is_parquet(path):
+        return pq.ParquetFile(path).read(columns=list(columns) if columns else None)  # (read_table imports pandas)
+    with pa.OSFile(str(path), "rb") as src:  # (read into memory: the table outlives the file)
+        table = pa.ipc.open_file(src).read_all()
+    return table.select(list(columns)) if columns else table
+
+
+def schema_of(path: Path) -> pa.Schema:
+    if is_parquet(path):
+        return pq.read_schema(path)
+    with pa.OSFile(str(path), "rb") as src:
+        return pa.ipc.open_file(src).schema
+
+
+def rows_of(path: Path) -> int:
+    if is_parquet(path):
+        return pq.ParquetFile(path).metadata.num_rows
+    with pa.OSFile(str(path), "rb") as src:
+        f = pa.ipc.open_file(src)
+        return sum(f.get_batch(i).num_rows for i in range(f.num_record_batches))
+
+
+def pieces(path: Path, columns: Sequence[str] | None = None):
+    """The file's tables in order, one row group (a Parquet file) or one record batch (a part)
+    at a time."""
+    if is_parquet(path):
+        f = pq.ParquetFile(path)
+        for g in range(f.metadata.num_row_groups):
+            yield f.read_row_group(g, columns=list(columns) if columns else None)
+        return
+    with pa.OSFile(str(path), "rb") as src:
+        f = pa.ipc.open_file(src)
+        for i in range(f.num_record_batches):
+            t = pa.Table.from_batches([f.get_batch(i)])
+            yield t.select(list(columns)) if columns else t
