@@ -418,7 +418,7 @@ def _write_weights(run_dir, fail_stream=False, streams=None):
         ctrl.record(m)
         writer.collect()
         writer.flush()
-        assert (run_dir / ".weights.parquet.stream.tmp").exists() == (not fail_stream if streams is None else streams)
+        assert (writer._stream is not None) == (not fail_stream if streams is None else streams)
     ctrl.record(100)
     assert writer.close() == "weights.parquet"
     assert sorted(p.name for p in run_dir.iterdir()) == ["weights.parquet"]  # no parts, no stream left

@@ -68,3 +68,32 @@ def test_a_truncated_part_is_named_in_one_error(tmp_path):
             read(tmp_path)
     shutil.rmtree(tmp_path / store.PARTS)
     assert not dataset.has_dataset(tmp_path) and error_stats_after(tmp_path, "displacement", 0.0) == {}
+
+
+def test_columns_are_compressed_where_it_pays_in_the_stream_and_in_the_merge(tmp_path):
+    # _sink_with_parts: reference, displacement and voltage are normal noise (snappy saves
+    # nothing), temperature is constant and t regular (snappy saves most)
+    a, b = tmp_path / "streamed", tmp_path / "merged"
+    for d, stream in ((a, True), (b, False)):
+        d.mkdir()
+        _sink_with_parts(d, 100_000, part_rows=7000, stream=stream).close("completed")
+    for d in (a, b):
+        md = pq.ParquetFile(d / store.SIGNALS).metadata
+        codecs = {md.row_group(0).column(i).path_in_schema: md.row_group(0).column(i).compression
+                  for i in range(md.num_columns)}
+        assert codecs == {"t": "SNAPPY", "reference": "UNCOMPRESSED", "displacement": "UNCOMPRESSED",
+                          "temperature": "SNAPPY", "voltage": "UNCOMPRESSED"}, d.name
+        assert all(md.row_group(g).column(0).compression == "SNAPPY" for g in range(md.num_row_groups))
+    assert pq.read_table(a / store.SIGNALS).equals(pq.read_table(b / store.SIGNALS))
+
+
+def test_the_codec_choice_is_on_the_first_chunk_of_each_float_column():
+    from smaexp.store.streamed import column_codecs
+
+    rng = np.random.default_rng(3)
+    noise, smooth = rng.normal(size=5000), np.repeat(np.arange(50.0), 100)
+    table = pa.table({"noise": noise, "smooth": smooth, "flag": pa.array(noise > 0)})
+    assert column_codecs(table) == {"noise": "none", "smooth": "snappy", "flag": "snappy"}
+    sliced = pa.table({"x": pa.chunked_array([pa.array(np.concatenate([smooth, noise])).slice(5000)])})
+    assert column_codecs(sliced) == {"x": "none"}  # the slice's own values, not its parent buffer's
+    assert column_codecs(pa.table({"e": pa.array([], pa.float64())})) == {"e": "snappy"}

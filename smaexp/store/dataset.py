@@ -32,7 +32,7 @@ from ..errors import DataFileError
 from ..protocols import Channel
 from ..fileio import atomic_write
 from .parts import is_parquet, part_files, part_name, pieces, read_part, rows_of, schema_of, write_part  # noqa: F401
-from .streamed import RowGroups, StreamedDataset
+from .streamed import RowGroups, StreamedDataset, writer_options
 
 SIGNALS = "signals.parquet"
 PARTS = "signals.parts"
@@ -309,17 +309,25 @@ def compact(run_dir: Path, metadata: Mapping[str, str] | None = None, *,
     def write(tmp: str) -> None:
         nonlocal rows
         groups = RowGroups(row_group_rows)
-        with pq.ParquetWriter(tmp, schema, **WRITE_OPTIONS) as writer:
+        writer: pq.ParquetWriter | None = None
 
-            def put(table: pa.Table | None) -> None:
-                nonlocal rows
-                if table is not None:
-                    writer.write_table(table, row_group_size=row_group_rows)
-                    rows += table.num_rows
+        def put(table: pa.Table | None) -> None:
+            nonlocal rows, writer
+            if table is not None:
+                if writer is None:  # the columns' codecs from the first row group, as the stream's
+                    writer = pq.ParquetWriter(tmp, schema, **writer_options(table, WRITE_OPTIONS))
+                writer.write_table(table, row_group_size=row_group_rows)
+                rows += table.num_rows
 
+        try:
             for part in parts:  # one part at a time: memory holds a part and a row group
                 put(groups.add(read_part(part)))
             put(groups.rest())
+            if writer is None:  # parts without a row
+                writer = pq.ParquetWriter(tmp, schema, **WRITE_OPTIONS)
+        finally:
+            if writer is not None:
+                writer.close()
 
     atomic_write(run_dir / target, write)
     shutil.rmtree(parts_path, ignore_errors=True)

@@ -43,6 +43,38 @@ class RowGroups:
         return out
 
 
+#: a column is compressed (snappy) where that saves at least this fraction of its bytes, as
+#: judged on its first row group; the rest are stored uncompressed. Measured on the PI sine's
+#: 12 columns (601 000 rows): snappy on every column 123 ms of the writer thread, none 70 ms,
+#: and it saved 3 % of the bytes on 9 of them (noisy floats) but 47-75 % on the other 3
+COMPRESS_MIN_SAVING = 0.1
+CODEC = "snappy"
+
+
+def column_codecs(table: pa.Table) -> dict[str, str]:
+    """Each column's codec (``CODEC`` or ``"none"``), from trying ``CODEC`` on its first chunk:
+    the file is read the same way whichever a column has (Parquet stores it per column chunk)."""
+    out = {}
+    for name, col in zip(table.column_names, table.columns):
+        chunk = col.chunk(0) if col.num_chunks else None
+        if chunk is None or len(chunk) == 0 or not pa.types.is_floating(chunk.type):
+            out[name] = CODEC  # (flags: a few bytes)
+            continue
+        width = chunk.type.byte_width
+        raw = chunk.buffers()[1].slice(chunk.offset * width, len(chunk) * width)
+        packed = pa.compress(raw, codec=CODEC, asbytes=False)
+        out[name] = CODEC if packed.size <= (1.0 - COMPRESS_MIN_SAVING) * raw.size else "none"
+    return out
+
+
+def writer_options(table: pa.Table, options: Mapping[str, object] | None) -> dict:
+    """``options`` with each column's codec (:func:`column_codecs`) unless they set one."""
+    opts = dict(options or {})
+    if "compression" not in opts:
+        opts["compression"] = column_codecs(table)
+    return opts
+
+
 class StreamedDataset:
     """``signals.parquet`` written as the run goes: rows gathered into row groups of
     ``row_group_rows`` (the last one shorter, as :func:`smaexp.store.dataset.compact` writes
@@ -51,7 +83,8 @@ class StreamedDataset:
     a thread fdatasyncs the file after every row group (:class:`_Syncer`), so that the fsync at
     the end (before the rename: a file that looks complete is complete) has little left to
     wait for (measured: 0.13 s for a 44 MB dataset without it). A file left by a killed run
-    has no footer and a hidden name; ``smaexp runs --repair`` removes it and merges the parts."""
+    has no footer and a hidden name; ``smaexp runs --repair`` removes it and merges the parts.
+    The columns' codecs are chosen on the first row group (:func:`column_codecs`)."""
 
     SUFFIX = ".stream.tmp"
 
@@ -63,11 +96,20 @@ class StreamedDataset:
         self.rows = 0       # written into row groups
         self.received = 0   # given to add()
         self._groups = RowGroups(row_group_rows)
+        self._options = write_options
+        self._sync = sync
+        self._writer: pq.ParquetWriter | None = None  # made with the first row group
+        self._fd = -1
+        self._syncer: _Syncer | None = None
+
+    def _open(self, first: pa.Table) -> pq.ParquetWriter:
         # the Arrow schema (field units, the run's metadata) is stored at the end, with the
         # status only known then (pyarrow restores it from the footer's ARROW:schema key)
-        self._writer = pq.ParquetWriter(self.path, schema, store_schema=False, **dict(write_options or {}))
+        self._writer = pq.ParquetWriter(self.path, self.schema, store_schema=False,
+                                        **writer_options(first, self._options))
         self._fd = os.open(self.path, os.O_RDONLY)
-        self._syncer: _Syncer | None = _Syncer(self._fd) if sync else None
+        self._syncer = _Syncer(self._fd) if self._sync else None
+        return self._writer
 
     def add(self, table: pa.Table) -> None:
         self.received += table.num_rows
@@ -76,7 +118,8 @@ class StreamedDataset:
             self._write(whole)
 
     def _write(self, table: pa.Table) -> None:
-        self._writer.write_table(table, row_group_size=self.row_group_rows)
+        writer = self._writer or self._open(table)
+        writer.write_table(table, row_group_size=self.row_group_rows)
         self.rows += table.num_rows
         if self._syncer is not None:
             self._syncer.poke()
@@ -85,6 +128,8 @@ class StreamedDataset:
         rest = self._groups.rest()
         if rest is not None:
             self._write(rest)
+        if self._writer is None:  # not one row
+            self._open(self.schema.empty_table())
         md = dict(self.schema.metadata or {})
         md.update({k.encode(): str(v).encode() for k, v in metadata.items()})
         final = self.schema.with_metadata(md)
@@ -116,7 +161,8 @@ class StreamedDataset:
 
     def discard(self) -> None:
         try:
-            self._writer.close()
+            if self._writer is not None:
+                self._writer.close()
         except Exception:  # noqa: BLE001 - it is being thrown away
             pass
         self._stop_syncer()
