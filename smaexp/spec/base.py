@@ -15,7 +15,10 @@ def _wants_bool(annotation: Any) -> bool:
 
 
 class Section(BaseModel):
-    model_config = ConfigDict(extra="forbid", validate_default=True, frozen=False)
+    # defer_build: a section's validator is built with the spec's, once, when the first spec is
+    # validated, not once more for each of the ~50 sections at import (`smaexp run` of a 1 s
+    # spec: ~0.05 s less start-up, interleaved runs)
+    model_config = ConfigDict(extra="forbid", validate_default=True, frozen=False, defer_build=True)
 
     @model_validator(mode="before")
     @classmethod
