@@ -96,8 +96,11 @@ def cpu_per_run(duration: float, repeats: int = 3) -> float:
     """Median CPU seconds (this process: ``time.process_time``) of one run of the benchmark's
     spec through :func:`smaexp.run.session.execute`, what a worker spends on a point whatever
     the other load on the machine (which stretches wall time, not CPU time)."""
+    from smaexp.compiled.planning import runs_many
+    from smaexp.compiled.warmup import cache_ready
     from smaexp.run.session import execute
 
+    runs_many(cache_ready)  # as a worker does (smaexp.sweep.worker.run_point)
     times = []
     with tempfile.TemporaryDirectory() as data:
         loaded = _plan(1, duration, data).points[0].loaded

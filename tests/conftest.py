@@ -44,3 +44,13 @@ def data_root(tmp_path: Path) -> Path:
 
 def smaexp_cmd() -> list[str]:
     return [sys.executable, "-m", "smaexp"]
+
+
+@pytest.fixture(autouse=True)
+def _one_run_at_a_time():
+    """A test that runs a sweep point in this process (run_point, run_shipped) marks it as a
+    worker that runs many runs (smaexp.compiled.planning.runs_many); the next test starts
+    unmarked, so which loop a run takes does not depend on the tests before it."""
+    yield
+    from smaexp.compiled import planning
+    planning.runs_many(None)

@@ -19,7 +19,7 @@ from ..control.oracle import OracleInverseController
 from ..errors import UsageError
 from .coverage import unsupported
 
-__all__ = ["EXECUTORS", "MIN_STEPS", "Plan", "plan", "wanted", "kind_of"]
+__all__ = ["EXECUTORS", "MIN_STEPS", "MIN_STEPS_MANY", "Plan", "plan", "runs_many", "wanted", "kind_of"]
 
 EXECUTORS = ("auto", "python", "compiled")
 
@@ -48,6 +48,23 @@ def wanted(want: str | None) -> str:
 #: command (the 60 s PI sine, 60k steps), which could gain at most a tenth of a second, should
 #: not wait for it.
 MIN_STEPS = {"pid": 100_000, "inverse": 20_000}
+#: ... but a process that runs many points (a sweep's or a tune's worker, :func:`runs_many`)
+#: loads the loop once for all of them: there ``auto`` takes it from this many steps on once
+#: numba's cache holds it (a cold cache: the Python loop, and a warm-up compiling it in the
+#: background for the points after, as for a short run). Measured: a 20 s PI point costs a
+#: worker 0.39 s of CPU on the Python loop, 0.03 s on the compiled one once it is loaded.
+MIN_STEPS_MANY = 1000
+#: set by :func:`runs_many`: whether numba's cache holds the compiled loop, or None
+_loop_cached = None
+
+
+def runs_many(cached) -> None:
+    """This process runs many runs, one after another (:data:`MIN_STEPS_MANY`); ``cached()``
+    tells whether numba's cache holds the compiled loop
+    (:func:`smaexp.compiled.warmup.cache_ready`: it imports numba, which a process that runs
+    one short run never needs; None turns this off)."""
+    global _loop_cached
+    _loop_cached = cached
 
 
 class Plan(NamedTuple):
@@ -61,9 +78,11 @@ def plan(plant, controller, safety, *, pacer=None, want: str | None = None,
          n_steps: int | None = None) -> Plan:
     """Which executor a run gets. ``want``: the spec's ``outputs.executor`` (None/``auto``: the
     environment's ``SMAEXP_EXECUTOR``, see :func:`wanted`). ``auto`` takes the compiled loop
-    when it covers the run and the run has at least :data:`MIN_STEPS` steps; ``compiled`` on a
-    run it does not cover is a ValueError. The choice depends on the run alone (not on numba's
-    cache: :mod:`smaexp.compiled.warmup`)."""
+    when it covers the run and the run has at least :data:`MIN_STEPS` steps (in a process that
+    :func:`runs_many`, :data:`MIN_STEPS_MANY` once numba's cache holds the loop); ``compiled`` on
+    a run it does not cover is a ValueError. Outside such a process the choice depends on the
+    run alone (not on numba's cache: :mod:`smaexp.compiled.warmup`); either loop gives the
+    same rows, bit for bit."""
     want = wanted(want)
     if want == "python":
         return Plan("python", "asked for the python executor", False)
@@ -74,7 +93,8 @@ def plan(plant, controller, safety, *, pacer=None, want: str | None = None,
         return Plan("python", why, False)
     if want == "auto" and n_steps is not None:
         least = MIN_STEPS[kind_of(controller)]
-        if n_steps < least:
+        many = _loop_cached is not None and n_steps >= MIN_STEPS_MANY and bool(_loop_cached())
+        if n_steps < least and not many:
             return Plan("python", f"a short run ({n_steps} steps < {least}): the compiled loop would gain little", True)
     return Plan("compiled", None, False)
 

@@ -14,6 +14,8 @@ import signal
 from pathlib import Path
 from typing import Any, Callable
 
+from ..compiled.planning import runs_many
+from ..compiled.warmup import cache_ready
 from ..errors import SmaexpError
 from ..loop.runner import StopFlag
 from ..run.session import execute
@@ -28,7 +30,10 @@ def not_run_row(status: str, reason: str) -> dict[str, Any]:
 def run_point(loaded: LoadedSpec, data_root: str | os.PathLike, skip_s: float | None,
               stop: StopFlag, on_block: Callable[[int, int], None] | None = None) -> tuple[dict, Path | None]:
     """Run one point into ``data_root``; returns ``(row, run_dir)`` (``run_dir`` None when no
-    run folder was made). ``stop``: set it to end the run as a signal would."""
+    run folder was made). ``stop``: set it to end the run as a signal would. The process is a
+    worker that runs many points: short points take the compiled loop too, loaded once per
+    worker (:func:`smaexp.compiled.planning.runs_many`)."""
+    runs_many(cache_ready)
     try:
         # on_block also while the run waits for numba's first compilation: a stop lands there
         out = execute(loaded, data_root, on_block=on_block, stop=stop,
