@@ -43,3 +43,25 @@ def test_a_sweep_point_marks_its_process(tmp_path, monkeypatch):
     monkeypatch.setattr(planning, "_loop_cached", None)
     row, run_dir = worker.run_point(load_spec(PI_SINE, ["duration=2"]), tmp_path, None, StopFlag())
     assert row["status"] == "completed" and planning._loop_cached is worker.cache_ready
+
+
+def test_the_forkserver_preload_loads_the_loop_without_leaving_a_thread():
+    # smaexp.sweep.pool.PRELOAD: a forkserver forks every worker from this process's state, so
+    # the preload must not leave threads behind (the work-ahead helper, smaexp.loop.ahead)
+    import json
+    import subprocess
+    import sys
+
+    from smaexp.sweep.pool import PRELOAD
+
+    assert "smaexp.compiled.preload" in PRELOAD
+    code = ("import json, threading\nfrom smaexp.compiled.warmup import cache_ready\n"
+            "ready = bool(cache_ready())\nimport smaexp.compiled.preload as p\n"
+            "from smaexp.compiled._loop_block import run_steps\n"
+            "print(json.dumps([ready, p.LOADED, bool(run_steps.signatures), threading.active_count()]))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300,
+                         cwd=str(PI_SINE.parents[2]))
+    assert out.returncode == 0, out.stderr
+    ready, loaded, has_code, threads = json.loads(out.stdout.strip().splitlines()[-1])
+    assert loaded == ready and has_code == ready  # loaded exactly when numba's cache holds it
+    assert threads == 1

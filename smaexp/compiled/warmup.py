@@ -297,6 +297,7 @@ def compile_loop() -> None:
             b = build(loaded)
             stop = StopFlag()
             ex = CompiledSteps(b.plant, b.controller, b.safety, stop, b.dt)
+            ex.prefetch = False  # no helper thread (smaexp.loop.ahead): a forkserver loads this
             run_loop(reference=b.reference, n_steps=b.n_steps, dt=b.dt, plant=b.plant,
                      controller=b.controller, safety=b.safety, sinks=[_Null()], seed=1,
                      stop=stop, executor=ex, block_rows=1000)

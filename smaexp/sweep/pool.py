@@ -29,8 +29,10 @@ from ..loop.runner import StopFlag
 WORKER_MODULE = "smaexp.sweep.worker"
 #: preloaded in the forkserver beside the worker: the compiled executor (numba and the loop's
 #: modules, half a second of CPU), which a run no longer imports unless it takes the compiled
-#: loop (smaexp.compiled.planning); imported once in the server, every worker has it
-PRELOAD = [WORKER_MODULE, "smaexp.compiled.executor"]
+#: loop (smaexp.compiled.planning), and the loop itself loaded from numba's cache
+#: (smaexp.compiled.preload: 0.8 s of a worker's first compiled point); done once in the server,
+#: every worker has them
+PRELOAD = [WORKER_MODULE, "smaexp.compiled.executor", "smaexp.compiled.preload"]
 
 
 def start_method() -> str:
