@@ -30,6 +30,8 @@ memory against run length.
 4. Peak RSS (``ru_maxrss`` of a child ``smaexp run``) of the PI sine and the K = 19 KP for each
    ``--memory`` duration and the ratio of the longest to the shortest (target <= 1.3).
 
+A figure whose pairs spread more than ``NOISY_SPREAD`` (max / min), or with a pair whose
+601 s run took no longer than its 61 s run, gets no verdict (start-up noise swamped the run).
 The children run with Python's bytecode cache on (``PYTHONDONTWRITEBYTECODE`` removed), as an
 installed smaexp does. The load average is printed before and after: on a shared machine the
 figures are lower bounds of what a quiet one gives. ``--quick``: 2 repeats, no memory, no
@@ -40,6 +42,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import statistics
 import subprocess
@@ -72,6 +75,15 @@ def _env() -> dict:
     env = dict(os.environ)
     env.pop("PYTHONDONTWRITEBYTECODE", None)
     return env
+
+
+#: pairs whose factors spread wider than this (max / min), or a pair whose 601 s run took no
+#: longer than its 61 s run, measured start-up noise more than the run: no verdict is drawn
+NOISY_SPREAD = 2.5
+
+
+def _noisy(xs: list[float]) -> bool:
+    return any(not math.isfinite(x) for x in xs) or max(xs) > NOISY_SPREAD * min(xs)
 
 
 def _spread(xs: list[float], fmt: str = "{:.0f}") -> str:
@@ -161,7 +173,7 @@ def main() -> None:
     no_python = args.no_python or args.quick
     os.environ.pop("PYTHONDONTWRITEBYTECODE", None)  # this process's own sweep workers too
     print(f"bench_scale: {_load()}; {repeats} repeats; medians (min-max)", flush=True)
-    summary: list[tuple[str, str, str, bool | None]] = []
+    summary: list[tuple[str, str, str, bool | str | None]] = []
     import c_loop
 
     print("\n0. the plain C loop (benchmarks/c_loop/pi_sine.c: the PI sine's work per step, 1 kHz)")
@@ -193,6 +205,8 @@ def main() -> None:
                     target, met = f">= {goal:g}x", med >= goal
                 elif i == 0 and goal_c is not None and cf:
                     target, met = f">= {goal_c:g}x C loop ({goal_c * cf:.0f}x)", med >= goal_c * cf
+                if target and _noisy(f["wall"]):  # start-up noise, not the run: no verdict
+                    met = "noisy"
                 print(f"   {name:<10} {executor:<9} {f['short_s']:8.2f}s {f['long_s']:9.2f}s "
                       f"{_spread(f['wall']) + 'x':>18} {ratio:>6} {_spread(f['cpu']) + 'x':>18} "
                       f"{statistics.median(f['loop']):8.0f}x  {target}", flush=True)
@@ -245,7 +259,9 @@ def main() -> None:
 
     print("\nsummary (medians, min-max of the repeats)")
     for what, got, target, met in summary:
-        mark = "" if met is None else ("  met" if met else "  NOT met")
+        mark = ("" if met is None else f"  no verdict: the pairs spread more than {NOISY_SPREAD:g}x "
+                "(start-up noise; more --repeats, a quieter machine)" if met == "noisy"
+                else "  met" if met else "  NOT met")
         print(f"   {what:<34} {got:<30} {target}{mark}")
     print(f"\nbench_scale: {_load()}")
 
