@@ -2,7 +2,7 @@
 memory against run length.
 
     .venv/bin/python benchmarks/bench_scale.py [--repeats 3] [--quick] [--no-python]
-                                               [--no-sweep] [--memory 600,6000]
+                                               [--no-sweep] [--memory 600,6000] [--only sine_pi,...]
 
 0. The yardstick: ``benchmarks/c_loop/pi_sine.c`` (the PI sine's work per step: reference, two
    noisy sensors, PID, safety checks, heat balance, cosine kinetics with a reversal stack,
@@ -30,8 +30,9 @@ memory against run length.
 4. Peak RSS (``ru_maxrss`` of a child ``smaexp run``) of the PI sine and the K = 19 KP for each
    ``--memory`` duration and the ratio of the longest to the shortest (target <= 1.3).
 
-A figure whose pairs spread more than ``NOISY_SPREAD`` (max / min), or with a pair whose
-601 s run took no longer than its 61 s run, gets no verdict (start-up noise swamped the run).
+A figure whose pairs spread more than ``NOISY_SPREAD`` (upper / lower quartile; max / min
+under 5 pairs), or in a quarter of whose pairs the 601 s run took no longer than the 61 s one,
+gets no verdict (start-up noise swamped the runs).
 The children run with Python's bytecode cache on (``PYTHONDONTWRITEBYTECODE`` removed), as an
 installed smaexp does. The load average is printed before and after: on a shared machine the
 figures are lower bounds of what a quiet one gives. ``--quick``: 2 repeats, no memory, no
@@ -77,13 +78,16 @@ def _env() -> dict:
     return env
 
 
-#: pairs whose factors spread wider than this (max / min), or a pair whose 601 s run took no
-#: longer than its 61 s run, measured start-up noise more than the run: no verdict is drawn
+#: pairs whose factors spread wider than this (upper / lower quartile; max / min for fewer than
+#: 5 pairs), or in which the 601 s runs of a quarter of the pairs took no longer than their
+#: 61 s runs, measured start-up noise more than the runs: no verdict is drawn
 NOISY_SPREAD = 2.5
 
 
 def _noisy(xs: list[float]) -> bool:
-    return any(not math.isfinite(x) for x in xs) or max(xs) > NOISY_SPREAD * min(xs)
+    xs = sorted(xs)
+    lo, hi = (xs[len(xs) // 4], xs[(3 * len(xs)) // 4]) if len(xs) >= 5 else (xs[0], xs[-1])
+    return not math.isfinite(hi) or hi > NOISY_SPREAD * lo
 
 
 def _spread(xs: list[float], fmt: str = "{:.0f}") -> str:
@@ -167,6 +171,8 @@ def main() -> None:
                                                    "'' or --quick skips)")
     ap.add_argument("--no-python", action="store_true", help="skip the Python executor's factors")
     ap.add_argument("--no-sweep", action="store_true")
+    ap.add_argument("--only", default=None, help="comma-separated end-to-end specs to run (sine_pi, kp_pi, "
+                                                 "kp_thesis, sine_kp), e.g. more --repeats of one")
     args = ap.parse_args()
     repeats = args.repeats or (2 if args.quick else 3)
     memory = args.memory if args.memory is not None else ("" if args.quick else "600,6000")
@@ -190,8 +196,9 @@ def main() -> None:
               f"per interleaved pair")
         print(f"   {'spec':<10} {'executor':<9} {'61 s wall':>9} {'601 s wall':>10} {'factor':>18} "
               f"{'vs C':>6} {'cpu factor':>18} {'loop only':>9}  target")
+        only = set(args.only.split(",")) if args.only else None
         for name, spec, goal, goal_c, in_quick in RUNS:
-            if args.quick and not in_quick:
+            if (args.quick and not in_quick and only is None) or (only is not None and name not in only):
                 continue
             execs = [executor_of(spec, data)]
             if not no_python and name in ("sine_pi", "kp_thesis") and execs[0] != "python":
@@ -259,7 +266,7 @@ def main() -> None:
 
     print("\nsummary (medians, min-max of the repeats)")
     for what, got, target, met in summary:
-        mark = ("" if met is None else f"  no verdict: the pairs spread more than {NOISY_SPREAD:g}x "
+        mark = ("" if met is None else f"  no verdict: the pairs' quartiles spread more than {NOISY_SPREAD:g}x "
                 "(start-up noise; more --repeats, a quieter machine)" if met == "noisy"
                 else "  met" if met else "  NOT met")
         print(f"   {what:<34} {got:<30} {target}{mark}")
