@@ -15,20 +15,10 @@ from smaexp.loop import ahead
 from smaexp.loop.runner import StopFlag, run_loop
 from smaexp.loop.steps import PythonSteps
 from smaexp.spec import load_spec
+from test_compiled import MemorySink, _same
 
 ROOT = Path(__file__).resolve().parent.parent
 PI_SINE = ROOT / "experiments" / "thesis" / "sine_pi.yaml"
-
-
-class _Sink:
-    def __init__(self):
-        self.blocks = []
-
-    def write(self, block):
-        self.blocks.append({k: np.array(v, copy=True) for k, v in block.items()})
-
-    def columns(self):
-        return {k: np.concatenate([b[k] for b in self.blocks]) for k in self.blocks[0]}
 
 
 def _run(cls, *, duration=9.0, block_rows=4096, max_block_wall_s=0.1, prefetch=None):
@@ -38,18 +28,12 @@ def _run(cls, *, duration=9.0, block_rows=4096, max_block_wall_s=0.1, prefetch=N
     ex = cls(b.plant, b.controller, b.safety, stop, b.dt)
     if prefetch is not None:
         ex.prefetch = prefetch
-    sink = _Sink()
+    sink = MemorySink()
     res = run_loop(reference=b.reference, n_steps=b.n_steps, dt=b.dt, plant=b.plant, controller=b.controller,
                    safety=b.safety, sinks=[sink], seed=loaded.spec.seed, stop=stop, executor=ex,
                    block_rows=block_rows, max_block_wall_s=max_block_wall_s)
     assert res.status == "completed"
     return sink.columns(), len(sink.blocks)
-
-
-def _same(a, b):
-    assert a.keys() == b.keys()
-    for k in a:
-        assert np.array_equal(a[k], b[k], equal_nan=True), k
 
 
 def test_the_compiled_loop_gives_the_same_bits_with_and_without_work_ahead():
