@@ -154,3 +154,23 @@ def test_random_drives_and_wires_are_bit_identical(levels, hold, spring, pwm, h1
     ref = python_truth(SimulatedWire(**kw), volts, dts)
     got = W.run(SimulatedWire(**kw), volts, dts)
     assert np.array_equal(ref, got)
+
+
+@settings(max_examples=20, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(levels=st.lists(st.floats(0.0, 1.0), min_size=3, max_size=8), hold=st.integers(20, 300),
+       spring=st.sampled_from([None, 0.3]), minor=st.booleans())
+def test_the_current_curves_sine_is_kept_with_the_curve(levels, hold, spring, minor):
+    # S_SH is sin(pi/2 S_ZS) of the current curve, set wherever the curve is (a reversal, a
+    # wiping-out, a reset, a load or ambient event): the fraction and slope divide by it every
+    # step, so one stale value would bend the curve without failing anything else
+    p = SimulatedWire(spring=None if spring is None else {"rate_n_per_mm": spring},
+                      transformation={"minor_loops": minor})
+    par = W.pack(p)
+    st_, mem = np.zeros(K.NSTATE), np.empty((256, 2))
+    K.wire_reset(par, st_, mem)
+    volts = np.repeat(np.asarray(levels) * 6.9, hold)
+    for i, v in enumerate(volts):
+        if i == len(volts) // 2:
+            K.wire_event(par, st_, mem, K.EV_AMBIENT, 30.0)
+        K.wire_step(par, st_, mem, float(v), 0.01)
+        assert st_[K.S_SH] == math.sin(0.5 * math.pi * st_[K.S_ZS]), i

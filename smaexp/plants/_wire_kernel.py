@@ -58,9 +58,9 @@ from ._wire_parts import (  # noqa: F401  (the layout and the cold path, re-expo
     P_RATE, P_RM, P_SPRING, P_STRAIN, P_T0, P_VHI, P_VLO, P_VS, P_VS2, S_AF, S_AH, S_AM, S_AMB,
     S_AS, S_BP, S_BROKEN, S_CMIN, S_CUR, S_D0, S_D1, S_DIR, S_DISP, S_DUTY, S_K, S_MASS, S_MF,
     S_MINOR, S_MS, S_N, S_SHIFT, S_STOP, S_T, S_TA, S_TB, S_TP, S_U, S_XI, S_XP, S_XS, S_ZHI, S_ZS,
-    S_ZLO, NPAR, NSTATE, NOUT, EV_LOAD, EV_AMBIENT, EV_BREAK, O_DISP, O_T, O_CUR, O_XI, O_DUTY,
-    wire_event, wire_reset, _EPS_T, _JIT, _STEP, _br, _br_slope, _chord, _dy_spring, _mfrac, _mslope,
-    _y_spring)
+    S_ZLO, S_SH, NPAR, NSTATE, NOUT, EV_LOAD, EV_AMBIENT, EV_BREAK, O_DISP, O_T, O_CUR, O_XI, O_DUTY,
+    wire_event, wire_reset, _EPS_T, _JIT, _PI, _STEP, _br, _br_slope, _chord, _dy_spring, _mfrac,
+    _mfrac_sh, _mslope, _mslope_sh, _y_spring)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -129,15 +129,16 @@ def wire_step(par, st, mem, command, dt, duty_input=False):
             heating = p > ha * dta
             um = st[S_U]
             if heating == (st[S_DIR] > 0):
-                cmin, k, ta, tb, zs, c_xs, c_xp = (st[S_CMIN], st[S_K], st[S_TA], st[S_TB],
-                                                   st[S_ZS], st[S_XS], st[S_XP])
+                cmin, k, ta, tb, zs, sh, c_xs, c_xp = (st[S_CMIN], st[S_K], st[S_TA], st[S_TB],
+                                                       st[S_ZS], st[S_SH], st[S_XS], st[S_XP])
             else:
                 n = int(st[S_N])
                 c_xs, c_xp = st[S_XI], mem[n - 1, 1]
                 cmin, k, _, ta, tb, zs = _chord(heating, um, c_xs, mem[n - 1, 0], c_xp,
                                                 mem[n - 2, 1], minor, a_s, a_f, a_h, m_s, m_f, a_m)
+                sh = math.sin(0.5 * _PI * zs)
             if cmin != 0.0:
-                s = abs(_mslope(um, ta, tb, zs, c_xs, c_xp))
+                s = abs(_mslope_sh(um, ta, tb, zs, sh, c_xs, c_xp))
             else:
                 s = abs(k * _br_slope(heating, um, a_s, a_f, a_h, m_s, m_f, a_m))
             if spring:   # SpringLoad.path_slope
@@ -246,6 +247,7 @@ def wire_step(par, st, mem, command, dt, duty_input=False):
             st[S_CMIN], st[S_K], st[S_BP], st[S_TA], st[S_TB], st[S_ZS] = _chord(
                 c_up, mem[n - 1, 0], mem[n - 1, 1], tp, mem[n - 2, 1],
                 mem[n - 3, 1] if n > 2 else 0.0, minor, a_s, a_f, a_h, m_s, m_f, a_m)
+            st[S_SH] = math.sin(0.5 * _PI * st[S_ZS])
             st[S_XS] = mem[n - 1, 1]
             st[S_XP] = mem[n - 2, 1]
             st[S_TP] = tp
@@ -265,11 +267,12 @@ def wire_step(par, st, mem, command, dt, duty_input=False):
             st[S_CMIN], st[S_K], st[S_BP], st[S_TA], st[S_TB], st[S_ZS] = _chord(
                 c_up, mem[n - 1, 0], mem[n - 1, 1], tp, mem[n - 2, 1],
                 mem[n - 3, 1] if n > 2 else 0.0, minor, a_s, a_f, a_h, m_s, m_f, a_m)
+            st[S_SH] = math.sin(0.5 * _PI * st[S_ZS])
             st[S_XS] = mem[n - 1, 1]
             st[S_XP] = mem[n - 2, 1]
             st[S_TP] = tp
         if st[S_CMIN] != 0.0:
-            xi = _mfrac(heating, u, st[S_TA], st[S_TB], st[S_ZS], st[S_XS], st[S_XP])
+            xi = _mfrac_sh(heating, u, st[S_TA], st[S_TB], st[S_ZS], st[S_SH], st[S_XS], st[S_XP])
         else:
             b = _br(heating, u, a_s, a_f, a_h, m_s, m_f, a_m)
             xi = st[S_XP] + st[S_K] * (b - st[S_BP])

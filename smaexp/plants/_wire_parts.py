@@ -34,11 +34,13 @@ NPAR = 34
 # -- st: state --------------------------------------------------------------------------------
 (S_T, S_XI, S_U, S_DIR, S_K, S_BP, S_XP, S_TP, S_N, S_SHIFT, S_AS, S_AF, S_MS, S_MF, S_AH,
  S_AM, S_ZLO, S_ZHI, S_AMB, S_MASS, S_D0, S_D1, S_BROKEN, S_STOP, S_DISP, S_CUR, S_DUTY,
- S_CMIN, S_TA, S_TB, S_XS, S_MINOR, S_ZS) = range(33)
-NSTATE = 33
+ S_CMIN, S_TA, S_TB, S_XS, S_MINOR, S_ZS, S_SH) = range(34)
+NSTATE = 34
 # S_CMIN: the current curve is a minor curve (window S_TA..S_TB with phase span S_ZS, from xi
 # S_XS to S_XP) rather
-# than the outer curve S_K, S_BP; S_MINOR: the wire has minor loops (P_MINOR)
+# than the outer curve S_K, S_BP; S_MINOR: the wire has minor loops (P_MINOR); S_SH: sin(pi/2 S_ZS)
+# of the current curve, which its fraction and slope divide by at every step (set with the
+# curve, :func:`_set_chord`: the same expression, so the same bits as computing it each time)
 
 #: event kinds of :func:`wire_event` (the truth-changing faults of ``smaexp.plants.faults``)
 EV_LOAD, EV_AMBIENT, EV_BREAK = 0, 1, 2
@@ -125,6 +127,12 @@ def _chord(heating, ts, xs, tp, xp, xq, minor, a_s, a_f, a_h, m_s, m_f, a_m):
 @njit(**_STEP)
 def _mfrac(heating, u, ta, tb, zs, xs, xp):
     """minor_curves.minor_fraction."""
+    return _mfrac_sh(heating, u, ta, tb, zs, math.sin(0.5 * _PI * zs), xs, xp)
+
+
+@njit(**_STEP)
+def _mfrac_sh(heating, u, ta, tb, zs, sh, xs, xp):
+    """:func:`_mfrac` with ``sh = sin(pi/2 zs)`` given (the current curve's ``S_SH``)."""
     d = tb - ta
     if d == 0.0:
         return xp if ((u >= ta) if heating else (u <= ta)) else xs
@@ -134,13 +142,19 @@ def _mfrac(heating, u, ta, tb, zs, xs, xp):
     if z >= 1.0:
         return xp
     h = 0.5 * _PI * zs
-    q = math.sin(h * z) / math.sin(h)
+    q = math.sin(h * z) / sh
     return xs + (xp - xs) * (q * q)
 
 
 @njit(**_STEP)
 def _mslope(u, ta, tb, zs, xs, xp):
     """minor_curves.minor_slope."""
+    return _mslope_sh(u, ta, tb, zs, math.sin(0.5 * _PI * zs), xs, xp)
+
+
+@njit(**_STEP)
+def _mslope_sh(u, ta, tb, zs, sh, xs, xp):
+    """:func:`_mslope` with ``sh = sin(pi/2 zs)`` given (the current curve's ``S_SH``)."""
     d = tb - ta
     if d == 0.0:
         return 0.0
@@ -148,8 +162,17 @@ def _mslope(u, ta, tb, zs, xs, xp):
     if z <= 0.0 or z >= 1.0:
         return 0.0
     h = 0.5 * _PI * zs
-    sh = math.sin(h)
     return (xp - xs) * h * math.sin(2.0 * h * z) / (sh * sh * d)
+
+
+@njit(**_STEP)
+def _set_chord(st, heating, ts, xs, tp, xp, xq):
+    """The current curve (S_CMIN, S_K, S_BP, S_TA, S_TB, S_ZS and S_SH) from (ts, xs) towards
+    (tp, xp), :func:`_chord` of the state's thresholds."""
+    st[S_CMIN], st[S_K], st[S_BP], st[S_TA], st[S_TB], st[S_ZS] = _chord(
+        heating, ts, xs, tp, xp, xq, st[S_MINOR] != 0.0,
+        st[S_AS], st[S_AF], st[S_AH], st[S_MS], st[S_MF], st[S_AM])
+    st[S_SH] = math.sin(0.5 * _PI * st[S_ZS])
 
 
 @njit(**_STEP)
@@ -179,9 +202,7 @@ def _set_curve(st, mem):
     heating = tp > ts
     st[S_DIR] = 1.0 if heating else -1.0
     xq = mem[n - 3, 1] if n > 2 else 0.0
-    st[S_CMIN], st[S_K], st[S_BP], st[S_TA], st[S_TB], st[S_ZS] = _chord(
-        heating, ts, mem[n - 1, 1], tp, xp, xq, st[S_MINOR] != 0.0,
-        st[S_AS], st[S_AF], st[S_AH], st[S_MS], st[S_MF], st[S_AM])
+    _set_chord(st, heating, ts, mem[n - 1, 1], tp, xp, xq)
     st[S_XS] = mem[n - 1, 1]
     st[S_XP] = xp
     st[S_TP] = tp
