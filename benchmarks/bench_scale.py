@@ -33,6 +33,8 @@ memory against run length.
 A figure whose pairs spread more than ``NOISY_SPREAD`` (upper / lower quartile; max / min
 under 5 pairs), or in a quarter of whose pairs the 601 s run took no longer than the 61 s one,
 gets no verdict (start-up noise swamped the runs).
+Before each timed child (and each run of the C loop) the page cache's dirty pages are written
+back (``os.sync``), so that a run does not pay for the previous one's files.
 The children run with Python's bytecode cache on (``PYTHONDONTWRITEBYTECODE`` removed), as an
 installed smaexp does. The load average is printed before and after: on a shared machine the
 figures are lower bounds of what a quiet one gives. ``--quick``: 2 repeats, no memory, no
@@ -107,6 +109,9 @@ def child_run(spec: Path, duration: float, data: Path, *sets: str,
            "--data", str(data), "--quiet"]
     for s in sets:
         cmd += ["--set", s]
+    import c_loop
+
+    c_loop.settle()  # the previous run's dirty pages written back before this one is timed
     t0 = time.perf_counter()
     proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, env=_env(),
                             stderr=None if check else subprocess.DEVNULL)

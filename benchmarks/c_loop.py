@@ -41,7 +41,15 @@ def build(folder: Path) -> Path | None:
     return exe
 
 
+def settle() -> None:
+    """Write back the page cache's dirty pages before a timed run: a 601 s run leaves some 50-100
+    MB of them, which the kernel would write back during the next run and charge to it."""
+    if hasattr(os, "sync"):
+        os.sync()
+
+
 def _wall(exe: Path, duration: float, out: Path) -> float:
+    settle()
     t0 = time.perf_counter()
     subprocess.run([str(exe), f"{duration:g}", str(out)], check=True, stdout=subprocess.DEVNULL)
     return time.perf_counter() - t0
