@@ -67,7 +67,7 @@ def schema_of(path: Path) -> pa.Schema:
 def rows_of(path: Path) -> int:
     if is_parquet(path):
         return pq.ParquetFile(path).metadata.num_rows
-    with pa.OSFile(str(path), "rb") as src:
+    with pa.memory_map(str(path), "r") as src:  # (mapped: the batches' bodies are not read)
         f = pa.ipc.open_file(src)
         return sum(f.get_batch(i).num_rows for i in range(f.num_record_batches))
 
