@@ -88,7 +88,7 @@ def test_a_stream_missing_rows_is_not_used(tmp_path):
     """Rows that reached the parts but not the stream (another writer of the parts): the close
     merges the parts instead of renaming a dataset that lacks them."""
     sink = _fill(tmp_path, 20_000)
-    sink._stream.received -= 1
+    sink._stream.stream.received -= 1
     assert sink.close("completed") == 20_000
     assert store.signals_rows(tmp_path) == 20_000 and not (tmp_path / STREAM_TMP).exists()
 
@@ -185,7 +185,7 @@ def test_a_stream_that_fails_mid_run_is_dropped_and_the_parts_merged(tmp_path, m
 
     monkeypatch.setattr(streamed.StreamedDataset, "_write", failing)
     sink = _fill(tmp_path, 150_000)
-    assert sink._stream is None and not (tmp_path / STREAM_TMP).exists()
+    assert sink._stream.stream is None and not (tmp_path / STREAM_TMP).exists()
     assert sink.close("completed") == 150_000  # merged from the parts
     t = pq.read_table(tmp_path / store.SIGNALS).column("t").to_numpy()
     assert np.array_equal(t, np.arange(150_000) * 1e-3)

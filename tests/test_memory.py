@@ -413,12 +413,12 @@ def _write_weights(run_dir, fail_stream=False, streams=None):
     ctrl = _Drains(t, W)
     writer = WeightsWriter(ctrl, run_dir, "run-s", durable=False)
     if fail_stream:
-        writer._stream_failed = True  # as after a stream that raised: the parts are the record
+        writer._stream.failed = True  # as after a stream that raised: the parts are the record
     for m in (7, 11, 5):
         ctrl.record(m)
         writer.collect()
         writer.flush()
-        assert (writer._stream is not None) == (not fail_stream if streams is None else streams)
+        assert (writer._stream.stream is not None) == (not fail_stream if streams is None else streams)
     ctrl.record(100)
     assert writer.close() == "weights.parquet"
     assert sorted(p.name for p in run_dir.iterdir()) == ["weights.parquet"]  # no parts, no stream left

@@ -31,7 +31,6 @@ from __future__ import annotations
 
 import math
 import shutil
-import threading
 from pathlib import Path
 
 import numpy as np
@@ -41,7 +40,7 @@ import pyarrow.parquet as pq
 from smaexp.metrics.sums import ChunkedSum
 from smaexp.models.files import save_model
 from smaexp.store import dataset
-from smaexp.store.streamed import StreamedDataset
+from smaexp.store.streamed import GuardedStream, StreamedDataset
 from smaexp.fileio import atomic_write
 
 WEIGHTS_FILE = "weights.parquet"
@@ -82,9 +81,10 @@ class WeightsWriter:
         self._pending: list[tuple] = []
         self._n_parts = 0
         self._rows = 0       # rows in the parts
-        self._stream: StreamedDataset | None = None
-        self._stream_failed = False
-        self._lock = threading.Lock()  # the stream: a writer thread's flush, the loop's discard
+        self._stream = GuardedStream(lambda first: StreamedDataset(
+            self.run_dir, first.schema, sync=True, name=WEIGHTS_FILE,
+            row_group_rows=dataset.rows_per_group(first.num_columns),  # flat in run length
+            write_options=dataset.WRITE_OPTIONS))
 
     def _table(self, t, W, names) -> pa.Table:
         cols = [dataset.f64_array(np.asarray(t, dtype=np.float64))]
@@ -111,31 +111,11 @@ class WeightsWriter:
         dataset.write_part(parts / dataset.part_name(self._n_parts), table, sync=self.durable)
         self._n_parts += 1
         self._rows += table.num_rows
-        self._add_to_stream(table)
-
-    def _add_to_stream(self, table: pa.Table) -> None:
-        with self._lock:
-            if self._stream_failed:
-                return
-            try:
-                if self._stream is None:
-                    self._stream = StreamedDataset(
-                        self.run_dir, table.schema, sync=True, name=WEIGHTS_FILE,
-                        row_group_rows=dataset.rows_per_group(table.num_columns),  # flat in run length
-                        write_options=dataset.WRITE_OPTIONS)
-                self._stream.add(table)
-            except Exception:  # noqa: BLE001 - the parts hold every row: the close merges them
-                self._drop_stream()
-
-    def _drop_stream(self) -> None:
-        stream, self._stream, self._stream_failed = self._stream, None, True
-        if stream is not None:
-            stream.discard()
+        self._stream.add(table)
 
     def discard_stream(self) -> None:
         """Drop the streamed file (the run ends without a close: its parts are the record)."""
-        with self._lock:
-            self._drop_stream()
+        self._stream.discard()
 
     def close(self) -> str:
         """Write ``weights.parquet`` (the streamed file completed, or the parts merged, or from
@@ -144,8 +124,7 @@ class WeightsWriter:
         if self.streams:
             self.collect()
             self.flush()
-            with self._lock:
-                stream, self._stream = self._stream, None
+            stream = self._stream.take()
             if stream is not None and stream.received == self._rows:
                 try:
                     stream.finish(target, {})

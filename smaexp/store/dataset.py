@@ -32,7 +32,7 @@ from ..errors import DataFileError
 from ..protocols import Channel
 from ..fileio import atomic_write
 from .parts import is_parquet, part_files, part_name, pieces, read_part, rows_of, schema_of, write_part  # noqa: F401
-from .streamed import RowGroups, StreamedDataset, writer_options
+from .streamed import GuardedStream, RowGroups, StreamedDataset, writer_options
 
 SIGNALS = "signals.parquet"
 PARTS = "signals.parts"
@@ -138,10 +138,9 @@ class ParquetSink:
         self._buffered = 0
         self._n_parts = 0
         self._last_flush = time.perf_counter()
-        self._stream: StreamedDataset | None = StreamedDataset(
+        self._stream = GuardedStream(stream=StreamedDataset(
             self.run_dir, self.schema, sync=True, name=SIGNALS, row_group_rows=ROW_GROUP_ROWS,
-            write_options=WRITE_OPTIONS)
-        self._stream_lock = threading.Lock()
+            write_options=WRITE_OPTIONS))
         keep = [n for n in self._keep if n in self.names]
         self._kept: dict[str, list[np.ndarray]] | None = {n: [] for n in keep} if keep else None
         self._kept_bytes = 0
@@ -153,13 +152,7 @@ class ParquetSink:
                                       for n, a in zip(self.names, arrays)], schema=self.schema)
         self._tables.append(table)
         self._buffered += table.num_rows
-        with self._stream_lock:  # (a writer thread's, against discard_stream from the loop's)
-            if self._stream is not None:
-                try:
-                    self._stream.add(table)
-                except Exception:  # noqa: BLE001 - the parts hold every row: the close merges them
-                    self._stream.discard()
-                    self._stream = None
+        self._stream.add(table)
         if self._kept is not None:
             self._keep_columns(dict(zip(self.names, arrays)))
         if self._buffered >= self.part_rows or time.perf_counter() - self._last_flush >= self.flush_interval_s:
@@ -201,8 +194,7 @@ class ParquetSink:
         streamed file becomes ``signals.parquet`` if it holds every row written; otherwise (it
         failed, or the run's parts were written by another sink) the parts are merged."""
         md = {"smaexp.status": status, **self.extra_metadata}
-        with self._stream_lock:
-            stream, self._stream = self._stream, None
+        stream = self._stream.take()
         if stream is not None:
             if stream.received and stream.received == self.rows_written + self._buffered:
                 try:
@@ -259,10 +251,7 @@ class ParquetSink:
 
     def discard_stream(self) -> None:
         """Drop the streamed file (the run ends without a close: its parts are the record)."""
-        with self._stream_lock:
-            stream, self._stream = self._stream, None
-        if stream is not None:
-            stream.discard()
+        self._stream.discard()
 
 
 #: rows per row group of a compacted dataset: 65536 rows of a dozen float64 columns is ~6 MB,

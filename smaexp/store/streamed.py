@@ -176,6 +176,49 @@ class StreamedDataset:
             pass
 
 
+class GuardedStream:
+    """A :class:`StreamedDataset` beside the parts that hold the same rows (the dataset's, the
+    weights'): fed by a writer thread, dropped from the loop's thread when a run ends without a
+    close, taken once by the close. Its first error drops it for good (the parts hold every
+    row: the close merges them instead). ``make(table)`` makes it from the first table if it
+    was not given made (``stream``)."""
+
+    def __init__(self, make=None, stream: StreamedDataset | None = None):
+        self._make = make
+        self.stream = stream
+        self.failed = False
+        self._lock = threading.Lock()
+
+    def add(self, table: pa.Table) -> None:
+        with self._lock:
+            if self.failed:
+                return
+            try:
+                if self.stream is None:
+                    if self._make is None:
+                        return
+                    self.stream = self._make(table)
+                self.stream.add(table)
+            except Exception:  # noqa: BLE001 - the parts hold every row: the close merges them
+                self._drop()
+
+    def _drop(self) -> None:
+        stream, self.stream, self.failed = self.stream, None, True
+        if stream is not None:
+            stream.discard()
+
+    def discard(self) -> None:
+        """Drop the streamed file (the run ends without a close: its parts are the record)."""
+        with self._lock:
+            self._drop()
+
+    def take(self) -> StreamedDataset | None:
+        """The stream, for the close to finish or discard (None: it failed or never began)."""
+        with self._lock:
+            stream, self.stream, self.failed = self.stream, None, True
+        return stream
+
+
 class _Syncer:
     """fdatasync of one file in a thread of its own, once after each :meth:`poke` (pokes that
     come while it syncs are served by one more sync): the disk's wait is nobody's."""
