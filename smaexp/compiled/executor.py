@@ -54,6 +54,7 @@ from . import _loop_block, _loop_faults, _loop_kernel, _loop_kp, _loop_kppi, _lo
 from . import _loop_kernel as L
 from ..loop.ahead import submit as submit_ahead
 from ..loop.steps import PythonSteps
+from .buffers import Recycler
 from .coverage import unsupported
 from .plant import pack_plant
 # which loop takes a run (numba-free, so that a run on the Python loop never imports this
@@ -191,7 +192,8 @@ class CompiledSteps:
         self._cols = [(n, _PLANT_COLS[n]) for n in self.plant_names] + [(n, cols[n]) for n in self.ctrl_names]
         self.end: str | None = None
         self.behind: str | None = None
-        self._out = np.empty((L.NCOL, 4096))
+        self._bufs = Recycler((L.NCOL, 4096))  # the rows' buffers, taken back from the sinks
+        self._out = self._bufs.get()
         self._n = 0
 
     def _pid(self):
@@ -278,7 +280,8 @@ class CompiledSteps:
             self._draw_ahead(m, self.block_rows)
         need = self._n + m + 1
         if need > self._out.shape[1]:
-            out = np.empty((L.NCOL, max(need, 2 * self._out.shape[1])))
+            self._bufs.resize((L.NCOL, max(need, 2 * self._out.shape[1])))
+            out = self._bufs.get()
             out[:, :self._n] = self._out[:, :self._n]
             self._out = out
         if self._w is not None:
@@ -324,7 +327,7 @@ class CompiledSteps:
         n = self._n
         out = self._out
         cols = {name: out[c, :n] for name, c in self._cols}  # views: the buffer is handed over
-        self._out = np.empty_like(out)
+        self._out = self._bufs.get()  # (one no sink holds any more, or a new one)
         self._n = 0
         self._sync()
         return n, cols
