@@ -97,3 +97,18 @@ def test_importing_the_command_line_imports_no_typer_before_main_raises_the_gc_t
                          timeout=120)
     assert out.returncode == 0, out.stderr
     assert out.stdout.split() == ["0", "1"]
+
+
+def test_the_console_process_freezes_its_objects_before_the_teardown(monkeypatch, capsys):
+    # the interpreter's teardown would walk every object numba, typer and pydantic made
+    # (0.69 s after a compiled run); a caller's main([...]) (a test, a script) is left alone
+    import smaexp.cli as cli
+
+    frozen = []
+    monkeypatch.setattr(cli.gc, "freeze", lambda: frozen.append(True))
+    assert cli.main(["--version"]) == 0
+    assert frozen == []
+    monkeypatch.setattr(sys, "argv", ["smaexp", "--version"])
+    assert cli.main() == 0
+    assert frozen == [True]
+    assert "smaexp" in capsys.readouterr().out

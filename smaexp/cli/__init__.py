@@ -101,7 +101,14 @@ def main(argv: list[str] | None = None) -> int:
     app = _app_for(argv)
     use_tidy_help(app)
     with tolerate_closed_stdout():
-        return _main(app, argv)
+        code = _main(app, argv)
+    if argv is None:  # the console's process, about to end (not a caller's, e.g. a test's)
+        # the interpreter's teardown collects every object it still tracks: measured after a
+        # 61 s PI run, 0.69 s from the command's end to the process's on the compiled loop (the
+        # objects numba made), 0.25 s on the Python one; with them frozen 0.09 s and 0.05 s
+        # (what is left: the modules' teardown, atexit's handlers, which still run)
+        gc.freeze()
+    return code
 
 
 def _main(app: typer.Typer, argv: list[str] | None) -> int:
