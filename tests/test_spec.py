@@ -184,3 +184,35 @@ def test_component_check_points_at_its_key():
                               "controller:\n  kind: pid_displacement\n  kp: 4.0\n  v_min: 5\n  v_max: 2")
     (line,) = problems(text)
     assert line.startswith("s.yaml:11: controller.v_max:")
+
+
+def test_a_sum_of_sums_validates_in_a_fresh_interpreter():
+    # SumRef's components name the Reference union before it exists: the forward reference is
+    # resolved when the first spec is validated (no schema is built at import, issue 20.3),
+    # and a bad kind deep inside is still a spec error with its key path
+    import subprocess
+    import sys
+    import textwrap
+
+    code = textwrap.dedent('''
+        from smaexp.errors import SpecError
+        from smaexp.spec import loads_spec
+        from tests.conftest import SMALL_SPEC
+        import yaml
+        data = yaml.safe_load(SMALL_SPEC)
+        data["reference"] = {"kind": "sum", "components": [
+            {"kind": "constant", "value": 1.0},
+            {"kind": "sum", "components": [{"kind": "constant", "value": 2.0}]}]}
+        ls = loads_spec(yaml.safe_dump(data))
+        print(type(ls.spec.reference.components[1].components[0]).__name__)
+        data["reference"]["components"][1]["components"][0]["kind"] = "konstant"
+        try:
+            loads_spec(yaml.safe_dump(data), "s.yaml")
+        except SpecError as e:
+            print(e.lines()[0])
+    ''')
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                         cwd=str(__import__("pathlib").Path(__file__).resolve().parent.parent)).stdout
+    first, second = out.splitlines()[:2]
+    assert first == "ConstantRef"
+    assert "reference.components[1].components[0]: unknown kind 'konstant'" in second

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import gc
 import importlib
+import os
 import sys
 from typing import TYPE_CHECKING
 
@@ -96,6 +97,10 @@ def main(argv: list[str] | None = None) -> int:
     # first generation collects the same garbage, later (this process only: not a library
     # setting; raised before typer is imported: its import alone costs some 60 collections)
     gc.set_threshold(50_000, 10, 10)
+    # pydantic looks for plugins (observability hooks) in every installed distribution's entry
+    # points when it builds the first validator: some 20 ms of each command's start-up for
+    # none here. A user who sets the variable (to enable some) is left alone
+    os.environ.setdefault("PYDANTIC_DISABLE_PLUGINS", "__all__")
     from .common import use_tidy_help
 
     app = _app_for(argv)

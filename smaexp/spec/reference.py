@@ -142,4 +142,4 @@ Reference = Annotated[
           SineProductRef, TableRef, SumRef],
     Field(discriminator="kind"),
 ]
-SumRef.model_rebuild()
+
