@@ -329,6 +329,10 @@ def parameters(model: type, *, prefix: str = "", reference_unit: str | None = No
     docs = _docs_for(model)
     ref_unit = reference_unit or getattr(model, "reference_unit", None)
     out: list[Param] = []
+    if getattr(model, "__pydantic_complete__", True) is False:
+        # a section whose annotations name a type defined after it (SumRef's Reference) keeps
+        # them as forward references until its validator is built, which import no longer does
+        model.model_rebuild()
     for name, f in model.model_fields.items():
         if name in skip:
             continue
