@@ -12,9 +12,10 @@ import typer
 
 from ..errors import SmaexpError, SpecError
 from .common import DataOpt, SetOpt, fmt, headline, with_unit
+from .progress import StderrLine, bar
 
 
-class Progress:
+class Progress(StderrLine):
     """A one-line progress bar on stderr, for runs longer than a second on a terminal."""
 
     def __init__(self, enabled: bool, duration_s: float):
@@ -22,7 +23,6 @@ class Progress:
         self.duration_s = duration_s
         self.t0 = time.perf_counter()
         self.last = 0.0
-        self.shown = False
         self.first: tuple[float, float] | None = None  # (time, simulated s) at the first block
 
     def __call__(self, k: int, n: int) -> None:
@@ -38,16 +38,10 @@ class Progress:
         if now - self.t0 < 1.0 or span <= 0 or (now - self.last < 0.2 and not last):
             return
         self.last = now
-        bar = "#" * int(30 * frac)
         speed = (sim - self.first[1]) / span
-        sys.stderr.write(f"\r[{bar:<30}] {100 * frac:5.1f}%  {sim:7.1f}/{self.duration_s:.1f} s  {speed:6.1f}x real time")
-        sys.stderr.flush()
-        self.shown = True
+        self.redraw(f"{bar(frac)} {100 * frac:5.1f}%  {sim:7.1f}/{self.duration_s:.1f} s  {speed:6.1f}x real time")
 
-    def done(self) -> None:
-        if self.shown:
-            sys.stderr.write("\n")
-            sys.stderr.flush()
+    done = StderrLine.close
 
 
 def _signal_number(name: str) -> int:

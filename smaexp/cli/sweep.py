@@ -10,17 +10,17 @@ from typing import Annotated, Optional
 import typer
 
 from ..errors import UsageError
+from .progress import StderrLine, bar, clock
 from .runs import DataOpt, SetOpt, _signal_number
 
 
-class SweepProgress:
+class SweepProgress(StderrLine):
     """Progress over runs on stderr: a redrawn bar on a terminal, else one line per run."""
 
     def __init__(self, total: int, enabled: bool, tty: bool):
         self.total, self.enabled, self.tty = total, enabled, tty
         self.done = self.ran = self.reused = self.bad = self.running = 0
         self.t0 = time.perf_counter()
-        self.shown = False
 
     def __call__(self, kind: str, point, row: dict) -> None:
         if kind == "started":
@@ -41,32 +41,18 @@ class SweepProgress:
 
             score = score_text(row)
             what = point.point.label
-            sys.stderr.write(f"[{self.done}/{self.total}] {row.get('status')}  {what}"
-                             + (f"  {score}" if score else "")
-                             + (f"  {row['run_id']}" if row.get("run_id") else "") + "\n")
-            sys.stderr.flush()
+            self.line(f"[{self.done}/{self.total}] {row.get('status')}  {what}"
+                      + (f"  {score}" if score else "")
+                      + (f"  {row['run_id']}" if row.get("run_id") else ""))
 
     def _bar(self) -> None:
-        frac = self.done / self.total if self.total else 1.0
         el = time.perf_counter() - self.t0
         left = ""
         if self.ran and self.done < self.total:
-            left = f", ~{_clock(el / self.ran * (self.total - self.done))} left"
-        sys.stderr.write(f"\r[{'#' * int(30 * frac):<30}] {self.done}/{self.total} runs "
-                         f"({self.ran} ran, {self.reused} reused, {self.bad} not completed, "
-                         f"{self.running} in flight)  {_clock(el)}{left}   ")
-        sys.stderr.flush()
-        self.shown = True
-
-    def close(self) -> None:
-        if self.shown:
-            sys.stderr.write("\n")
-            sys.stderr.flush()
-
-
-def _clock(s: float) -> str:
-    s = int(round(s))
-    return f"{s // 3600}:{s // 60 % 60:02d}:{s % 60:02d}" if s >= 3600 else f"{s // 60}:{s % 60:02d}"
+            left = f", ~{clock(el / self.ran * (self.total - self.done))} left"
+        self.redraw(f"{bar(self.done / self.total if self.total else 1.0)} {self.done}/{self.total} runs "
+                    f"({self.ran} ran, {self.reused} reused, {self.bad} not completed, "
+                    f"{self.running} in flight)  {clock(el)}{left}   ")
 
 
 def _summary(df, metric: str, axes: list[str], top: int) -> str:

@@ -14,10 +14,10 @@ from ..errors import UsageError
 from ..fileio import finite_json
 from .common import fmt
 from .runs import DataOpt, SetOpt, _signal_number
-from .sweep import _clock
+from .progress import StderrLine, bar, clock
 
 
-class TuneProgress:
+class TuneProgress(StderrLine):
     """Trials done / total and the best so far on stderr: a redrawn bar on a terminal, else
     one line per trial."""
 
@@ -26,7 +26,6 @@ class TuneProgress:
         self.failed = self.running = 0
         self.best: float | None = None
         self.t0 = time.perf_counter()
-        self.shown = False
 
     def __call__(self, kind: str, info: Any) -> None:
         if kind == "run":
@@ -42,22 +41,13 @@ class TuneProgress:
             if self.enabled and not self.tty:
                 params = " ".join(f"{k}={fmt(v)}" for k, v in info["params"].items())
                 tail = fmt(info["value"]) if info["state"] == "COMPLETE" else (info["reason"] or "")
-                sys.stderr.write(f"[{self.done}/{self.total}] trial {info['number']} {info['state']}  "
-                                 f"{params}  {tail}\n")
-                sys.stderr.flush()
+                self.line(f"[{self.done}/{self.total}] trial {info['number']} {info['state']}  "
+                          f"{params}  {tail}")
         if self.enabled and self.tty:
-            frac = min(1.0, self.done / self.total) if self.total else 1.0
             best = "n/a" if self.best is None else f"{self.best:.4g}"
-            sys.stderr.write(f"\r[{'#' * int(30 * frac):<30}] {self.done}/{self.total} trials "
-                             f"({self.failed} failed), best {best}, {self.running} runs in flight  "
-                             f"{_clock(time.perf_counter() - self.t0)}   ")
-            sys.stderr.flush()
-            self.shown = True
-
-    def close(self) -> None:
-        if self.shown:
-            sys.stderr.write("\n")
-            sys.stderr.flush()
+            self.redraw(f"{bar(self.done / self.total if self.total else 1.0)} {self.done}/{self.total} trials "
+                        f"({self.failed} failed), best {best}, {self.running} runs in flight  "
+                        f"{clock(time.perf_counter() - self.t0)}   ")
 
 
 def _dumps(obj: Any) -> str:
