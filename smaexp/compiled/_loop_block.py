@@ -161,9 +161,12 @@ def run_steps(k, m, dt, ref, i0, stop, par, st, mem, sen, sy, zt, zd, zi, mv,
             if not projected and cp[A_ADAPT] != 0.0 and cp[A_GLO] <= d <= cp[A_GHI]:
                 _project(theta, blo, bhi)
                 projected = True
-            v = kppi_step(cp, cs, hp, hs, qp, qs, pp, ps, t, r, d, T, dt, theta, blo, bhi, grid,
-                          inv_a, kid, sid, kcmd, scmd, rv, flat, kc, lg, lgs, wt, wrows, wn, out,
-                          o0 + j)
+            tff, pred, e = _kp_model(cp, t, r, d, T, dt, theta, blo, bhi, grid, inv_a, kid,
+                                     sid, kcmd, scmd, rv, flat, kc, lg, lgs)
+            out[O_PRED, o0 + j] = pred
+            out[O_ERR, o0 + j] = e
+            v = kppi_step(cp, cs, hp, hs, qp, qs, pp, ps, t, r, d, T, dt, tff, theta, grid,
+                          inv_a, kid, sid, kcmd, scmd, rv, kc, wt, wrows, wn, out, o0 + j)
         else:
             if kind == C_KP:
                 if not projected and cp[A_ADAPT] != 0.0 and cp[A_GLO] <= d <= cp[A_GHI]:

@@ -1,7 +1,7 @@
 """KP + PI's step inside the compiled loop (numba): the feed-forward, the position PID, the gap.
 
 Private to :mod:`smaexp.compiled._loop_block` (which calls :func:`kppi_step` for the controller
-kind ``C_KPPI``); packed by :mod:`smaexp.compiled.pack`. Each function repeats the
+kind ``C_KPPI``, after the model's step ``_kp_model``); packed by :mod:`smaexp.compiled.pack`. Each function repeats the
 floating-point operations of :class:`smaexp.control.kp_pi.InverseKPPIController` (``step``,
 ``_drive_ff``, ``_hold_drive``) and :class:`smaexp.control.gap.GapSupervisor` (``step`` and
 its helpers) in their order, around the inverse KP model's steps (:mod:`smaexp.compiled._loop_kp`).
@@ -23,9 +23,9 @@ import numpy as np
 from numba import njit
 
 from ._loop_kernel import (A_ADAPT, A_THI, A_TLO, A_WIRE, B_HASPREV, B_NEXTW, B_TCL, B_TLAST, B_V,
-                           C_KPPI, O_ERR, O_PRED, O_QD, O_QI, O_QP, O_TC, O_TFF, O_VFF, Q_HI, Q_LO,
+                           C_KPPI, O_PRED, O_QD, O_QI, O_QP, O_TC, O_TFF, O_VFF, Q_HI, Q_LO,
                            R_D, R_GAP, R_HASBUMP, R_HASPREV, R_I, R_OUT, R_P, R_YPREV, pid_update)
-from ._loop_kp import _kp_model, _kp_probe, _kp_probe_sums, _kp_step, _record
+from ._loop_kp import _kp_probe, _kp_probe_sums, _kp_step, _record
 
 _JIT = dict(cache=True, nogil=True, error_model="numpy")
 #: a function called once per step (or more) that allocates nothing: compiled without numba's
@@ -161,11 +161,19 @@ def _gap_step(cp, cs, hp, hs, t, r, d, T, dt, theta, grid, inv_a, kid, sid, kcmd
 
 
 @njit(**_STEP)
-def kppi_step(cp, cs, hp, hs, qp, qs, pp, ps, t, r, d, T, dt, theta, blo, bhi, grid, inv_a,
-              kid, sid, kcmd, scmd, rv, flat, kc, lg, lgs, wt, wrows, wn, out, o):
-    """InverseKPPIController.step: returns the drive (V); its channels into ``out[:, o]``."""
-    tff, pred, e = _kp_model(cp, t, r, d, T, dt, theta, blo, bhi, grid, inv_a, kid, sid, kcmd,
-                             scmd, rv, flat, kc, lg, lgs)
+def kppi_step(cp, cs, hp, hs, qp, qs, pp, ps, t, r, d, T, dt, tff, theta, grid, inv_a, kid, sid,
+              kcmd, scmd, rv, kc, wt, wrows, wn, out, o):
+    """InverseKPPIController.step after its model's step: ``tff`` the inverse KP model's
+    temperature (``_kp_model``, which the caller runs first and whose prediction and error it
+    has stored in ``out[O_PRED, o]`` and ``out[O_ERR, o]``). Returns the drive (V); the other
+    channels into ``out[:, o]``.
+
+    At most 30 arguments, and so must the caller's call be: Python compiles a call with more
+    (``STACK_USE_GUARANTEE``) as ``f(*args)``, which numba cannot inline and takes through a
+    tuple of every argument. With the model's step inside, this function took 32 and its call
+    alone cost some 140 ns a step (measured: the same stripped body called with 32 arguments
+    139 ns, with 30 4 ns); ``tests/test_compiled_calls.py`` checks every call in the kernels."""
+    pred = out[O_PRED, o]
     cs[B_V] = r  # the command memory's last input (the sync rebuilds the memory from it)
     cs[B_HASPREV] = 1.0
     if tff - tff != 0.0:  # _clip_cmd
@@ -210,8 +218,6 @@ def kppi_step(cp, cs, hp, hs, qp, qs, pp, ps, t, r, d, T, dt, theta, blo, bhi, g
     if t >= cs[B_NEXTW] - 1e-9:
         _record(cs, cp, t, pred, theta, rv, rv, rv, C_KPPI, wt, wrows, wn)
     out[O_TC, o] = tc
-    out[O_PRED, o] = pred
-    out[O_ERR, o] = e
     out[O_TFF, o] = tff
     out[O_VFF, o] = vff
     out[O_QP, o] = qs[R_P]
