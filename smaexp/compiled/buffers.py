@@ -6,8 +6,10 @@ for every block is memory the kernel touches for the first time: a page fault pe
 inside the block by the loop's own thread. Measured on the PI sine (601 s, blocks of 16384
 rows, 24 x 16385 float64 a buffer, ``getrusage`` minor faults and the block calls' thread CPU
 time): 11 600 more faults in the run than with the rows dropped unwritten, and each block call
-4.6 -> 6.2 ms of CPU (the writer thread keeps a part's worth of blocks alive, 200 000 rows, so
-the allocator cannot hand the same memory back).
+6.1-6.3 ms of CPU against 4.3-4.6 ms (the writer thread keeps a part's worth of blocks alive,
+200 000 rows, so the allocator cannot hand the same memory back); taken back, 4.4-4.8 ms. As
+many buffers are alive at once as before (some 20 in a long run), so the peak memory is the
+same; they are let go with the executor.
 
 :class:`Recycler` keeps the buffers it made and gives one back once no view of it is left
 anywhere: a numpy view holds a reference to the array it views (``base``), and so does
