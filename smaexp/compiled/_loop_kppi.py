@@ -95,7 +95,9 @@ def _far_side(cp, cs, hp, d, direction, theta, grid, inv_a, kid, sid, kcmd, scmd
     return _kp_step(kcmd, theta, grid, inv_a, scmd, u, rv)
 
 
-@njit(**_STEP)
+# inlined into kppi_step (IR level): called every step, its call alone was some 40 ns of the
+# step's ~420 (kppi_step in one process, 120 s of recorded inputs, min of 7: 425 -> 383 ns)
+@njit(inline="always", **_STEP)
 def _gap_step(cp, cs, hp, hs, t, r, d, T, dt, theta, grid, inv_a, kid, sid, kcmd, scmd, rv, kc):
     """GapSupervisor.step: the drive (V) while the supervisor acts, NaN otherwise."""
     hs[J_RELEASED] = 0.0
