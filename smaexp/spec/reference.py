@@ -142,4 +142,6 @@ Reference = Annotated[
           SineProductRef, TableRef, SumRef],
     Field(discriminator="kind"),
 ]
-
+# SumRef's components name Reference, defined only now: pydantic resolves it when the spec's
+# validator is first built (no model_rebuild here, which built a second validator of the whole
+# union at import; describe.parameters completes the model for the kinds listing)
