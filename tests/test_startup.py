@@ -52,6 +52,18 @@ def test_nor_with_the_warm_up_on_once_the_compiled_loop_is_known_to_be_in_the_ca
     assert got["heavy"] == []
 
 
+def test_the_stamp_is_the_interpreters_not_the_name_it_was_started_by(tmp_path, monkeypatch):
+    # `smaexp` (its script names .../bin/python3) and `python -m smaexp` (.../bin/python) are one
+    # interpreter: one stamp, or each switch costs a short run numba's import
+    from smaexp.compiled import warmup
+
+    real = warmup.stamp_path()
+    other = tmp_path / "python3-by-another-name"
+    other.symlink_to(os.path.realpath(sys.executable))
+    monkeypatch.setattr(sys, "executable", str(other))
+    assert real is not None and warmup.stamp_path() == real
+
+
 def test_the_command_map_names_every_command_of_every_module():
     # smaexp.cli builds only the named command's module (COMMANDS): the map must be the modules'
     import typer

@@ -94,7 +94,7 @@ def stamp_path() -> Path | None:
     """The note a process leaves once it has found the compiled loop in numba's cache, found
     without importing numba (half a second of CPU, most of a short run's start-up): its name
     is a hash of what the cache's validity depends on (the loop's sources, numba's install,
-    Python's version, ``NUMBA_CACHE_DIR``), and it lies where numba keeps the cache
+    Python's version and binary, ``NUMBA_CACHE_DIR``), and it lies where numba keeps the cache
     (``NUMBA_CACHE_DIR``, else the package's ``__pycache__``). None: it cannot be placed."""
     import hashlib
     import importlib.util
@@ -104,7 +104,10 @@ def stamp_path() -> Path | None:
         if found is None or found.origin is None:
             return None
         pkg = Path(__file__).resolve().parents[1]
-        parts = [sys.version, sys.executable, os.environ.get("NUMBA_CACHE_DIR", "")]
+        # the interpreter itself, not the name it was started by: `smaexp` (a script whose
+        # first line names python3) and `python -m smaexp` are one interpreter, one cache, and
+        # a stamp per name made each switch cost a short run numba's import (0.3 s)
+        parts = [sys.version, os.path.realpath(sys.executable), os.environ.get("NUMBA_CACHE_DIR", "")]
         loop = sorted((pkg / "compiled").glob("_loop_*.py"))
         for p in loop + [pkg / s for s in _LOOP_SOURCES] + [Path(found.origin)]:
             st = p.stat()
