@@ -52,6 +52,30 @@ def test_nor_with_the_warm_up_on_once_the_compiled_loop_is_known_to_be_in_the_ca
     assert got["heavy"] == []
 
 
+def test_the_console_keeps_openblas_from_spinning_unless_the_user_says_otherwise():
+    # smaexp.cli.main: OpenBLAS's threads sleep at once instead of spinning 0.1 s of CPU
+    code = textwrap.dedent("""
+        import os, sys
+        seen = []
+        class Finder:  # notes the variable when numpy is first imported (--help imports it)
+            def find_spec(self, name, path=None, target=None):
+                if name == "numpy":
+                    seen.append(os.environ.get("OPENBLAS_THREAD_TIMEOUT"))
+        sys.meta_path.insert(0, Finder())
+        from smaexp.cli import main
+        main(["--help"])
+        print(seen)
+    """)
+    for given, want in ((None, "4"), ("20", "20")):
+        env = {k: v for k, v in os.environ.items() if k != "OPENBLAS_THREAD_TIMEOUT"}
+        if given is not None:
+            env["OPENBLAS_THREAD_TIMEOUT"] = given
+        out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True,
+                             env=env, timeout=120)
+        assert out.returncode == 0, out.stderr
+        assert out.stdout.strip().splitlines()[-1] == repr([want])  # set before numpy's import
+
+
 def test_the_stamp_is_the_interpreters_not_the_name_it_was_started_by(tmp_path, monkeypatch):
     # `smaexp` (its script names .../bin/python3) and `python -m smaexp` (.../bin/python) are one
     # interpreter: one stamp, or each switch costs a short run numba's import

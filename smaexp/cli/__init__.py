@@ -101,6 +101,13 @@ def main(argv: list[str] | None = None) -> int:
     # points when it builds the first validator: some 20 ms of each command's start-up for
     # none here. A user who sets the variable (to enable some) is left alone
     os.environ.setdefault("PYDANTIC_DISABLE_PLUGINS", "__all__")
+    # OpenBLAS (numpy's BLAS) starts a thread per core at numpy's import, which then spins for
+    # 2**28 cycles (about 0.1 s) waiting for work before it sleeps: 0.1 s of the other core's
+    # CPU every process, for nothing (measured: `python -c "import numpy"` 272 -> 153 ms of
+    # CPU, medians of 11; a 1 s PI run 730 -> 628 ms of CPU, its wall unchanged on an idle
+    # machine). With the shortest timeout the threads sleep at once; a large product or fit
+    # still wakes and uses them. Set before numpy is imported; a user's own value is kept
+    os.environ.setdefault("OPENBLAS_THREAD_TIMEOUT", "4")
     from .common import use_tidy_help
 
     app = _app_for(argv)

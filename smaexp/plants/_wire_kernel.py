@@ -34,7 +34,7 @@ times). Drivers: :func:`wire_run` (a drive sequence with faults) and
 is ``smaexp.plants.wire_sim``. The arrays' layout, the scalar helpers and the cold path live
 in ``_wire_parts.py`` (re-exported here); numba's on-disk cache of a function is not invalidated
 when a callee in another file changes, so importing this module flushes its cache when either
-file changed (:func:`_flush_stale_cache`), and ``smaexp.run.compiled.check_cache`` counts both
+file changed (:func:`_flush_stale_cache`), and ``smaexp.compiled.executor.check_cache`` counts both
 for the compiled loop.
 
 Speed. A numba function that calls another one with array arguments (unless LLVM inlines the
@@ -367,7 +367,7 @@ def simulate_displacement(pars, cmd, dts, starts, duty_input, capacity, out):
 def _flush_stale_cache() -> None:
     """Flush this module's on-disk numba cache when ``_wire_parts.py`` (its callees) changed:
     numba checks only a function's own file. A stamp named by the two files' hash sits in the
-    cache folder (as ``smaexp.run.compiled.check_cache`` does for the loop kernels)."""
+    cache folder (as ``smaexp.compiled.executor.check_cache`` does for the loop kernels)."""
     here = Path(__file__)
     try:
         fp = hashlib.sha256(here.read_bytes() + (here.parent / "_wire_parts.py").read_bytes()).hexdigest()[:16]
