@@ -27,25 +27,44 @@ def atomic_write(path: str | os.PathLike, write: Callable[[str], None], *, sync:
     ``write`` fails. Without ``sync`` a killed process still leaves either the old file or the
     whole new one; only a crash of the machine may leave the new name on an incomplete file.
     """
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
+    staged = StagedFile(path, sync=sync)
     try:
-        write(tmp)
-        os.chmod(tmp, _MODE)  # mkstemp makes 0600; a dataset is as readable as any file
-        if sync:
-            with open(tmp, "rb+") as f:
-                os.fsync(f.fileno())
-        os.replace(tmp, path)
+        write(staged.tmp)
+        staged.commit()
     except BaseException:
+        staged.discard()
+        raise
+    return staged.path
+
+
+class StagedFile:
+    """A file written under a hidden temporary name beside ``path`` (``.NAME.*.tmp``), for as
+    long as the writer likes, then renamed into place by :meth:`commit` (fsynced first, and the
+    folder after, with ``sync``) or removed by :meth:`discard`: what :func:`atomic_write` does
+    for a file written in one call, for one written over time (a dataset's part, block by
+    block). Until the commit nothing at ``path`` changes."""
+
+    def __init__(self, path: str | os.PathLike, *, sync: bool = True):
+        self.path = Path(path)
+        self.sync = sync
+        fd, self.tmp = tempfile.mkstemp(prefix=f".{self.path.name}.", suffix=".tmp", dir=self.path.parent)
+        os.close(fd)
+
+    def commit(self) -> Path:
+        os.chmod(self.tmp, _MODE)  # mkstemp makes 0600; a dataset is as readable as any file
+        if self.sync:
+            with open(self.tmp, "rb+") as f:
+                os.fsync(f.fileno())
+        os.replace(self.tmp, self.path)
+        if self.sync:
+            fsync_dir(self.path.parent)  # (its errors are ignored: the file is in place)
+        return self.path
+
+    def discard(self) -> None:
         try:
-            os.unlink(tmp)
+            os.unlink(self.tmp)
         except FileNotFoundError:
             pass
-        raise
-    if sync:
-        fsync_dir(path.parent)
-    return path
 
 
 def atomic_write_text(path: str | os.PathLike, text: str, *, sync: bool = True) -> Path:

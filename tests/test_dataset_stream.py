@@ -235,3 +235,75 @@ def test_a_bool_channel_is_a_parquet_boolean_in_the_stream_the_parts_and_their_m
     assert dataset.compact(dead) == 3
     merged = pq.read_table(dead / dataset.SIGNALS)
     assert merged.schema.field("ok").type == pa.bool_() and merged.column("ok").to_pylist() == [False, True, False]
+
+
+# -- parts written block by block -----------------------------------------------------------------
+
+def _block(k: int, m: int) -> dict:
+    steps = np.arange(k, k + m)
+    return {"t": steps * 1e-3, "reference": steps * 0.5, "displacement": -steps * 1.0,
+            "voltage": np.full(m, 2.0), "step": steps}
+
+
+def _steps(table: pa.Table) -> list[int]:
+    return np.rint(table.column("t").to_numpy() * 1e3).astype(int).tolist()
+
+
+def test_the_sink_holds_no_block_once_it_is_written(tmp_path, monkeypatch):
+    # the compiled loop hands each block over as views of a buffer it takes back once nothing
+    # holds them (smaexp.compiled.buffers): a part's blocks used to be held until the part was
+    # full (200 000 rows), so some 20 buffers were alive, each touched first inside a block
+    import weakref
+
+    monkeypatch.setattr(dataset, "ROW_GROUP_ROWS", 10)  # the stream holds no block either
+    sink = dataset.ParquetSink(tmp_path, part_rows=1000, flush_interval_s=1e9)
+    sink.open("r", CHANNELS, {})
+    refs = []
+    for i in range(5):
+        block = _block(10 * i, 10)
+        refs += [weakref.ref(a) for a in block.values()]
+        sink.write(block)
+        del block
+    assert [r for r in refs if r() is not None] == []
+    assert list((tmp_path / store.PARTS).glob("part-*")) == []  # the part is not full yet
+    assert sink.close("completed") == 50
+    assert _steps(pq.read_table(tmp_path / store.SIGNALS)) == list(range(50))
+
+
+def test_a_part_is_complete_or_hidden_and_a_killed_sinks_full_parts_are_merged(tmp_path):
+    sink = dataset.ParquetSink(tmp_path, part_rows=25, flush_interval_s=1e9)
+    sink.open("r", CHANNELS, {})
+    for i in range(7):  # parts close after the block that fills them: 30 rows, 30, then 10 open
+        sink.write(_block(10 * i, 10))
+    parts_dir = tmp_path / store.PARTS
+    full = dataset.part_files(parts_dir)
+    assert [dataset.rows_of(p) for p in full] == [30, 30] and sink.rows_written == 60
+    assert [_steps(dataset.read_part(p)) for p in full] == \
+        [list(range(30)), list(range(30, 60))]
+    hidden = [p.name for p in parts_dir.iterdir() if p not in full]
+    assert len(hidden) == 1 and hidden[0].startswith(".part-00002") and hidden[0].endswith(".tmp")
+    # the process is killed here: the repair's merge takes the complete parts, and no leftover
+    sink.discard_stream()
+    assert dataset.compact(tmp_path) == 60
+    assert not parts_dir.exists()
+    assert _steps(pq.read_table(tmp_path / store.SIGNALS)) == list(range(60))
+
+
+def test_a_part_that_cannot_be_written_loses_no_row_the_stream_has(tmp_path, monkeypatch):
+    from smaexp.store import parts
+
+    sink = dataset.ParquetSink(tmp_path, part_rows=25, flush_interval_s=1e9)
+    sink.open("r", CHANNELS, {})
+    sink.write(_block(0, 10))
+    original = parts.PartWriter.write
+
+    def full_disk(self, table):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(parts.PartWriter, "write", full_disk)
+    with pytest.raises(OSError):
+        sink.write(_block(10, 10))
+    monkeypatch.setattr(parts.PartWriter, "write", original)
+    assert [p.name for p in (tmp_path / store.PARTS).iterdir()] == []  # its temporary file removed
+    assert sink.close("failed") == 20  # the streamed dataset held both blocks
+    assert _steps(pq.read_table(tmp_path / store.SIGNALS)) == list(range(20))

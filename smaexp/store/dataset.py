@@ -11,8 +11,8 @@ rows are streamed into the dataset itself as the run goes
 (:class:`~smaexp.store.streamed.StreamedDataset`: row groups into a hidden temporary file that
 the close completes and renames), so a run that closes has nothing to merge; :func:`compact`
 turns parts into ``signals.parquet`` where the stream cannot (a stream that failed,
-``smaexp runs --repair`` of a killed run). Memory: the sink holds at most ``part_rows`` rows
-and one row group, the merge one part and one row group, :func:`iter_signals` one row group;
+``smaexp runs --repair`` of a killed run). Memory: the sink holds one row group (a part is
+written block by block as its rows come, into a temporary file renamed once the part is full), the merge one part and one row group, :func:`iter_signals` one row group;
 only :func:`read_signals_table` (and :func:`load_signals`) hold the whole run.
 """
 
@@ -31,7 +31,8 @@ import pyarrow.parquet as pq
 from ..errors import DataFileError
 from ..protocols import Channel
 from ..fileio import atomic_write
-from .parts import is_parquet, part_files, part_name, pieces, read_part, rows_of, schema_of, write_part  # noqa: F401
+from .parts import (PartWriter, is_parquet, part_files, part_name, pieces, read_part, rows_of,  # noqa: F401
+                    schema_of, write_part)
 from .streamed import GuardedStream, RowGroups, StreamedDataset, writer_options
 
 SIGNALS = "signals.parquet"
@@ -96,9 +97,10 @@ class ParquetSink:
 
     Rows arrive in blocks and go two ways:
 
-    - **parts** (the run's record if it dies): a part file is written when ``part_rows`` rows
-      are buffered or ``flush_interval_s`` of wall time has passed since the last part,
-      whichever comes first; with ``durable`` each part is fsynced (a live rig's rows cannot
+    - **parts** (the run's record if it dies): each block goes at once into the part being
+      written (a hidden temporary file), which is completed and renamed into place when it
+      holds ``part_rows`` rows or ``flush_interval_s`` of wall time has passed since the last
+      part, whichever comes first (a killed process loses the unfinished part's rows); with ``durable`` each part is fsynced (a live rig's rows cannot
       be made again), else it is left to the OS (a simulated or replayed run's rows are made
       again, bit for bit, from its spec: a killed process keeps its parts, only a power cut
       may lose them);
@@ -121,7 +123,6 @@ class ParquetSink:
         self.on_flush = on_flush
         self.durable = durable
         self.rows_written = 0
-        self.last_t: float | None = None
         #: key/value pairs added to the compacted file's schema metadata (status, safety trip)
         self.extra_metadata: dict[str, str] = {}
         self._keep = list(keep)
@@ -134,8 +135,8 @@ class ParquetSink:
         self.names = [c.name for c in channels]
         self._flags = {c.name for c in channels if c.dtype == "bool"}
         (self.run_dir / PARTS).mkdir(exist_ok=True)
-        self._tables: list[pa.Table] = []
-        self._buffered = 0
+        self._part: PartWriter | None = None  # the part being written, block by block
+        self._buffered = 0  # rows received and not in a complete part
         self._n_parts = 0
         self._last_flush = time.perf_counter()
         self._stream = GuardedStream(stream=StreamedDataset(
@@ -150,13 +151,37 @@ class ParquetSink:
         flags = self._flags
         table = pa.Table.from_arrays([bool_array(a) if n in flags else f64_array(a)
                                       for n, a in zip(self.names, arrays)], schema=self.schema)
-        self._tables.append(table)
-        self._buffered += table.num_rows
-        self._stream.add(table)
+        self._stream.add(table)  # first: a part that fails leaves its rows in the stream
         if self._kept is not None:
             self._keep_columns(dict(zip(self.names, arrays)))
-        if self._buffered >= self.part_rows or time.perf_counter() - self._last_flush >= self.flush_interval_s:
+        if table.num_rows:
+            self._write_part(table)
+        full = self._part is not None and self._part.rows >= self.part_rows
+        if full or time.perf_counter() - self._last_flush >= self.flush_interval_s:
             self.flush()
+
+    def _write_part(self, table: pa.Table) -> None:
+        """The block into the part being written (a new one if none is): written at once, so that
+        the sink holds no block (nor the compiled loop's buffer it views) until the part is full.
+        Measured on the PI sine (601 s, blocks of 16384 rows): with the blocks held for a part of
+        200 000 rows, 20-24 row buffers were alive at once, each first touched inside a block
+        call (page faults). A part that cannot be written is dropped (its temporary file), its
+        rows still counted in ``_buffered``: the streamed dataset has them, and the close keeps
+        it when it holds every row received."""
+        self._buffered += table.num_rows  # received, not in a complete part
+        try:
+            if self._part is None:
+                self._part = PartWriter(self.run_dir / PARTS / part_name(self._n_parts), self.schema,
+                                        sync=self.durable)
+            self._part.write(table)
+        except BaseException:
+            self._drop_part()
+            raise
+
+    def _drop_part(self) -> None:
+        part, self._part = self._part, None
+        if part is not None:
+            part.discard()
 
     def _keep_columns(self, cols: Mapping[str, np.ndarray]) -> None:
         n = len(next(iter(cols.values())))
@@ -176,15 +201,12 @@ class ParquetSink:
         return {n: (np.concatenate(p) if p else np.empty(0)) for n, p in self._kept.items()}
 
     def flush(self) -> None:
-        if self._buffered:
-            table = pa.concat_tables(self._tables)
-            write_part(self.run_dir / PARTS / part_name(self._n_parts), table, sync=self.durable)
+        part, self._part = self._part, None
+        if part is not None:
+            rows = part.close()  # (on an error it removes its temporary file)
             self._n_parts += 1
-            self.rows_written += table.num_rows
-            self.last_t = float(table.column("t")[table.num_rows - 1].as_py()) if "t" in self.names \
-                else self.last_t
-            self._tables.clear()
-            self._buffered = 0
+            self.rows_written += rows
+            self._buffered -= rows
         self._last_flush = time.perf_counter()
         if self.on_flush is not None:
             self.on_flush(self)
@@ -203,9 +225,9 @@ class ParquetSink:
                     stream.discard()
                     self.flush()  # the rows not yet in a part: nothing is lost
                     raise
-                # the rows buffered for a part are in the dataset: no part is written for them
+                # the rows of the unfinished part are in the dataset: the part is not completed
                 self.rows_written = rows
-                self._tables.clear()
+                self._drop_part()
                 self._buffered = 0
                 self._remove_parts()
                 return rows

@@ -16,7 +16,7 @@ from typing import Sequence
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from ..fileio import atomic_write
+from ..fileio import StagedFile
 
 #: a part file's name: ``part-NNNNN`` and this (Arrow IPC file format, uncompressed)
 PART_SUFFIX = ".arrow"
@@ -38,10 +38,59 @@ def part_files(parts_dir: Path) -> list[Path]:
 
 def write_part(path: Path, table: pa.Table, *, sync: bool) -> None:
     """``table`` as the part file ``path`` (atomically; fsynced with ``sync``)."""
-    def write(tmp: str) -> None:
-        with pa.OSFile(tmp, "wb") as sink, pa.ipc.new_file(sink, table.schema) as w:
-            w.write_table(table)
-    atomic_write(path, write, sync=sync)
+    part = PartWriter(path, table.schema, sync=sync)
+    try:
+        part.write(table)
+    except BaseException:
+        part.discard()
+        raise
+    part.close()
+
+
+class PartWriter:
+    """A part file written a table at a time: each :meth:`write` goes into a hidden temporary
+    file at once, so that nothing holds the tables (nor the buffers they view: the compiled
+    loop's rows) until the part is full; :meth:`close` writes the IPC file's footer and renames
+    the file into place (fsynced with ``sync``). The file is the one :func:`write_part` makes of
+    the same tables concatenated (a record batch per table, or per chunk of one). A killed
+    process leaves only the temporary file, which no reader takes for a part: the rows of an
+    unfinished part are lost, as they were when the sink held them in memory."""
+
+    def __init__(self, path: Path, schema: pa.Schema, *, sync: bool):
+        self._staged = StagedFile(path, sync=sync)
+        self._file = self._writer = None
+        try:
+            self._file = pa.OSFile(self._staged.tmp, "wb")
+            self._writer = pa.ipc.new_file(self._file, schema)
+        except BaseException:
+            self.discard()
+            raise
+        self.rows = 0
+
+    def write(self, table: pa.Table) -> None:
+        self._writer.write_table(table)
+        self.rows += table.num_rows
+
+    def close(self) -> int:
+        """Complete the part; returns its rows. On an error the temporary file is removed."""
+        try:
+            self._writer.close()
+            self._file.close()
+            self._staged.commit()
+        except BaseException:
+            self.discard()
+            raise
+        return self.rows
+
+    def discard(self) -> None:
+        """Drop the unfinished part (its temporary file)."""
+        for closing in (self._writer, self._file):
+            try:
+                if closing is not None:
+                    closing.close()
+            except Exception:  # noqa: BLE001 - the file is removed anyway
+                pass
+        self._staged.discard()
 
 
 def is_parquet(path: Path) -> bool:
