@@ -12,8 +12,9 @@ rows are streamed into the dataset itself as the run goes
 the close completes and renames), so a run that closes has nothing to merge; :func:`compact`
 turns parts into ``signals.parquet`` where the stream cannot (a stream that failed,
 ``smaexp runs --repair`` of a killed run). Memory: the sink holds one row group (a part is
-written block by block as its rows come, into a temporary file renamed once the part is full), the merge one part and one row group, :func:`iter_signals` one row group;
-only :func:`read_signals_table` (and :func:`load_signals`) hold the whole run.
+written block by block, into a temporary file renamed once the part is full), the merge one
+part and one row group, :func:`iter_signals` one row group; only :func:`read_signals_table`
+(and :func:`load_signals`) hold the whole run.
 """
 
 from __future__ import annotations
@@ -31,8 +32,7 @@ import pyarrow.parquet as pq
 from ..errors import DataFileError
 from ..protocols import Channel
 from ..fileio import atomic_write
-from .parts import (PartWriter, is_parquet, part_files, part_name, pieces, read_part, rows_of,  # noqa: F401
-                    schema_of, write_part)
+from .parts import PartWriter, is_parquet, part_files, part_name, pieces, read_part, rows_of, schema_of, write_part  # noqa: F401,E501
 from .streamed import GuardedStream, RowGroups, StreamedDataset, writer_options
 
 SIGNALS = "signals.parquet"
@@ -98,12 +98,12 @@ class ParquetSink:
     Rows arrive in blocks and go two ways:
 
     - **parts** (the run's record if it dies): each block goes at once into the part being
-      written (a hidden temporary file), which is completed and renamed into place when it
-      holds ``part_rows`` rows or ``flush_interval_s`` of wall time has passed since the last
-      part, whichever comes first (a killed process loses the unfinished part's rows); with ``durable`` each part is fsynced (a live rig's rows cannot
-      be made again), else it is left to the OS (a simulated or replayed run's rows are made
-      again, bit for bit, from its spec: a killed process keeps its parts, only a power cut
-      may lose them);
+      written (a hidden temporary file), completed and renamed into place once it holds
+      ``part_rows`` rows or ``flush_interval_s`` of wall time has passed since the last part
+      (a killed process loses the unfinished part's rows); with ``durable`` each part is
+      fsynced (a live rig's rows cannot be made again), else it is left to the OS (a
+      simulated or replayed run's rows are made again, bit for bit, from its spec: a killed
+      process keeps its parts, only a power cut may lose them);
     - **the dataset** itself, written as the run goes
       (:class:`~smaexp.store.streamed.StreamedDataset`): whole row groups into a hidden
       temporary file that ``close`` completes and renames into ``signals.parquet``, so the
@@ -156,18 +156,15 @@ class ParquetSink:
             self._keep_columns(dict(zip(self.names, arrays)))
         if table.num_rows:
             self._write_part(table)
-        full = self._part is not None and self._part.rows >= self.part_rows
-        if full or time.perf_counter() - self._last_flush >= self.flush_interval_s:
+        if (self._part is not None and self._part.rows >= self.part_rows
+                or time.perf_counter() - self._last_flush >= self.flush_interval_s):
             self.flush()
 
     def _write_part(self, table: pa.Table) -> None:
-        """The block into the part being written (a new one if none is): written at once, so that
-        the sink holds no block (nor the compiled loop's buffer it views) until the part is full.
-        Measured on the PI sine (601 s, blocks of 16384 rows): with the blocks held for a part of
-        200 000 rows, 20-24 row buffers were alive at once, each first touched inside a block
-        call (page faults). A part that cannot be written is dropped (its temporary file), its
-        rows still counted in ``_buffered``: the streamed dataset has them, and the close keeps
-        it when it holds every row received."""
+        """The block into the part being written (a new one if none is), at once: the sink holds
+        no block (nor the compiled loop's buffer it views; held for a part of 200 000 rows, 20-24
+        buffers were alive in a 601 s PI run, each first touched inside a block call). A part that
+        cannot be written is dropped, its rows still counted: the stream has them."""
         self._buffered += table.num_rows  # received, not in a complete part
         try:
             if self._part is None:
