@@ -97,3 +97,16 @@ def test_the_codec_choice_is_on_the_first_chunk_of_each_float_column():
     sliced = pa.table({"x": pa.chunked_array([pa.array(np.concatenate([smooth, noise])).slice(5000)])})
     assert column_codecs(sliced) == {"x": "none"}  # the slice's own values, not its parent buffer's
     assert column_codecs(pa.table({"e": pa.array([], pa.float64())})) == {"e": "snappy"}
+
+
+def test_a_part_written_block_by_block_is_the_part_of_the_blocks_concatenated(tmp_path):
+    # store.parts.PartWriter (the sink's): byte for byte what write_part makes of the whole
+    tables = [pa.table({"t": np.arange(k, k + n) * 1e-3, "x": np.full(n, 0.5 * k)})
+              for k, n in ((0, 5), (5, 7), (12, 3))]
+    parts.write_part(tmp_path / "whole.arrow", pa.concat_tables(tables), sync=False)
+    w = parts.PartWriter(tmp_path / "blocks.arrow", tables[0].schema, sync=False)
+    for t in tables:
+        w.write(t)
+    assert w.close() == 15
+    assert (tmp_path / "blocks.arrow").read_bytes() == (tmp_path / "whole.arrow").read_bytes()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["blocks.arrow", "whole.arrow"]  # no temporary file
