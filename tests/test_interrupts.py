@@ -116,6 +116,40 @@ sys.exit(main(sys.argv[1:]))
 """)
 
 
+# two Ctrl-C the moment the loop has ended, as the compiled loop's writer thread still writes
+_TWO_AFTER_THE_LOOP = ("-c", """
+import os, signal, sys
+from smaexp.cli import main
+from smaexp.loop import realtime
+finish = realtime.OffloadedSink.finish
+def _finish(self, result):
+    os.kill(os.getpid(), signal.SIGINT)
+    os.kill(os.getpid(), signal.SIGINT)
+    return finish(self, result)
+realtime.OffloadedSink.finish = _finish
+sys.exit(main(sys.argv[1:]))
+""")
+
+
+def test_two_ctrl_c_after_the_loop_keep_every_row_in_the_parts_and_count_them(tmp_path, data_root):
+    # formerly: a traceback (the completed loop's reason is None), the meta left `running`, and
+    # the rows the writer thread still had were not counted (nor, later, the unfinished part's)
+    spec = REPO / "experiments" / "thesis" / "sine_pi.yaml"
+    out = subprocess.run([sys.executable, *_TWO_AFTER_THE_LOOP, "run", str(spec), "--set", "duration=20",
+                          "--set", "outputs.executor=compiled", "--data", str(data_root), "--quiet"],
+                         capture_output=True, text=True, cwd=REPO, timeout=600)
+    assert "Traceback" not in out.stderr and out.returncode == 130, out.stderr
+    run_dir, = (data_root / "runs").iterdir()
+    meta = json.loads((run_dir / "meta.json").read_text())
+    assert meta["status"] == "aborted" and meta["executor"] == "compiled"
+    assert meta["reason"] == "interrupted by SIGINT; cleanup skipped by a second signal"
+    assert (run_dir / "signals.parts").is_dir() and not (run_dir / "signals.parquet").exists()
+    assert not [p.name for p in (run_dir / "signals.parts").iterdir() if p.name.startswith(".")]
+    df = store.load_signals(run_dir)
+    assert len(df) == meta["n_samples"] == 20_000  # every step the loop took
+    assert np.allclose(df["t"].to_numpy(), np.arange(20_000) * 0.001)
+
+
 def test_second_ctrl_c_skips_cleanup_but_dataset_stays_readable(tmp_path, data_root):
     proc, run_dir = _start(tmp_path, data_root, python=_SECOND_IN_CLEANUP)
     proc.send_signal(signal.SIGINT)

@@ -161,6 +161,17 @@ class OffloadedSink:
             raise self.error
         self._queue.put(block)
 
+    def settle(self, timeout_s: float) -> bool:
+        """Let the worker write the blocks it still has and end, for up to ``timeout_s`` (a
+        second signal in the run's cleanup, which may have come in :meth:`finish` or after it);
+        True once it has ended: the sink is then the caller's alone."""
+        try:
+            self._queue.put(None, timeout=timeout_s)  # (one more end mark than finish's is harmless)
+        except queue.Full:
+            return False
+        self._thread.join(timeout_s)
+        return not self._thread.is_alive()
+
     def finish(self, result: Any) -> Any:
         """Wait until every block is written; ``result`` (a LoopResult), made ``failed`` if the
         worker failed after the loop's last write."""

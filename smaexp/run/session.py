@@ -32,6 +32,8 @@ from .scoring import metric_columns, note_metrics, tracking_metrics
 KEPT_BYTES = 20 * 2**20
 #: blocks of the compiled loop (16384 rows, about 2 MB each) that may wait for the writer thread
 OFFLOAD_BLOCKS = 8
+#: after a second signal, how long the writer thread may take to write the blocks it still has
+SETTLE_S = 5.0
 
 
 @dataclass
@@ -200,15 +202,23 @@ def _execute(loaded, data_root, rerun, on_block, built, flag: StopFlag, on_note=
             meta["realtime"] = {**pacer.summary(), **_plant_realtime(built.plant)}
         _close(run_dir, meta, built, sinks, result, weights, skip_compact=flag.count >= 2)
     except KeyboardInterrupt:
-        # a second signal during cleanup: keep what is on disk (parts stay readable), say so
+        # a second signal during cleanup: keep what is on disk (parts stay readable), say so;
+        # the blocks the writer still has and its unfinished part go to disk first (milliseconds:
+        # the merge is what is skipped), so that every row made is in a part, and counted
+        if offload is None or offload.settle(SETTLE_S):
+            try:
+                parquet.flush()
+            except OSError:
+                pass
         parquet.discard_stream()
         if weights is not None:
             weights.discard_stream()
         parquet_rows = parquet.rows_written
+        first = (result.reason if result is not None and result.reason
+                 else f"interrupted by {flag.signal or 'SIGINT'}")  # (a completed loop has none)
         meta.update(status="aborted", end_time=store.now_iso(), n_samples=parquet_rows,
                     interrupt=(result.interrupt if result else None) or flag.signal,
-                    reason=(result.reason if result else f"interrupted by {flag.signal or 'SIGINT'}")
-                    + "; cleanup skipped by a second signal")
+                    reason=first + "; cleanup skipped by a second signal")
         store.write_meta(run_dir, meta)
         result = result or LoopResult("aborted", meta["reason"], parquet_rows, 0.0)
     except OSError as exc:  # the disk filled or failed while closing: say so in the meta if we can
