@@ -131,11 +131,41 @@ sys.exit(main(sys.argv[1:]))
 """)
 
 
-def test_two_ctrl_c_after_the_loop_keep_every_row_in_the_parts_and_count_them(tmp_path, data_root):
+# ... and two Ctrl-C while the run's thread waits for that writer (Thread.join in finish), the
+# writer made slow: a join interrupted by a signal leaves CPython 3.11's thread marked stopped
+# while it still writes, so the cleanup must not take that for the writer's end
+_TWO_IN_THE_WRITERS_JOIN = ("-c", """
+import os, signal, sys, threading, time
+from smaexp.cli import main
+from smaexp.loop import realtime
+from smaexp.store import dataset
+write = dataset.ParquetSink.write
+def _write(self, block):
+    time.sleep(0.05)
+    return write(self, block)
+dataset.ParquetSink.write = _write
+finish = realtime.OffloadedSink.finish
+main_thread = threading.main_thread().ident
+def _finish(self, result):
+    def twice():  # to the main thread, blocked in the join: it wakes for them
+        signal.pthread_kill(main_thread, signal.SIGINT)
+        time.sleep(0.01)
+        signal.pthread_kill(main_thread, signal.SIGINT)
+    threading.Timer(0.03, twice).start()
+    return finish(self, result)
+realtime.OffloadedSink.finish = _finish
+sys.exit(main(sys.argv[1:]))
+""")
+
+
+@pytest.mark.parametrize("child,seconds", [(_TWO_AFTER_THE_LOOP, 20), (_TWO_IN_THE_WRITERS_JOIN, 100)],
+                         ids=["after-the-loop", "in-the-writers-join"])
+def test_two_ctrl_c_after_the_loop_keep_every_row_in_the_parts_and_count_them(tmp_path, data_root,
+                                                                                  child, seconds):
     # formerly: a traceback (the completed loop's reason is None), the meta left `running`, and
     # the rows the writer thread still had were not counted (nor, later, the unfinished part's)
     spec = REPO / "experiments" / "thesis" / "sine_pi.yaml"
-    out = subprocess.run([sys.executable, *_TWO_AFTER_THE_LOOP, "run", str(spec), "--set", "duration=20",
+    out = subprocess.run([sys.executable, *child, "run", str(spec), "--set", f"duration={seconds}",
                           "--set", "outputs.executor=compiled", "--data", str(data_root), "--quiet"],
                          capture_output=True, text=True, cwd=REPO, timeout=600)
     assert "Traceback" not in out.stderr and out.returncode == 130, out.stderr
@@ -146,8 +176,9 @@ def test_two_ctrl_c_after_the_loop_keep_every_row_in_the_parts_and_count_them(tm
     assert (run_dir / "signals.parts").is_dir() and not (run_dir / "signals.parquet").exists()
     assert not [p.name for p in (run_dir / "signals.parts").iterdir() if p.name.startswith(".")]
     df = store.load_signals(run_dir)
-    assert len(df) == meta["n_samples"] == 20_000  # every step the loop took
-    assert np.allclose(df["t"].to_numpy(), np.arange(20_000) * 0.001)
+    n = seconds * 1000
+    assert len(df) == meta["n_samples"] == n  # every step the loop took
+    assert np.allclose(df["t"].to_numpy(), np.arange(n) * 0.001)
 
 
 def test_second_ctrl_c_skips_cleanup_but_dataset_stays_readable(tmp_path, data_root):

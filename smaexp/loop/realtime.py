@@ -142,19 +142,23 @@ class OffloadedSink:
         self.sink = sink
         self._queue: queue.Queue = queue.Queue(maxsize=max_pending)
         self.error: BaseException | None = None
+        self._done = threading.Event()  # set when the worker has ended (see settle)
         self._thread = threading.Thread(target=self._work, daemon=True, name="sink-writer")
         self._thread.start()
 
     def _work(self) -> None:
-        while True:
-            block = self._queue.get()
-            if block is None:
-                return
-            if self.error is None:
-                try:
-                    self.sink.write(block)
-                except BaseException as exc:  # noqa: BLE001 - handed to the loop's thread
-                    self.error = exc
+        try:
+            while True:
+                block = self._queue.get()
+                if block is None:
+                    return
+                if self.error is None:
+                    try:
+                        self.sink.write(block)
+                    except BaseException as exc:  # noqa: BLE001 - handed to the loop's thread
+                        self.error = exc
+        finally:
+            self._done.set()
 
     def write(self, block) -> None:
         if self.error is not None:
@@ -164,13 +168,16 @@ class OffloadedSink:
     def settle(self, timeout_s: float) -> bool:
         """Let the worker write the blocks it still has and end, for up to ``timeout_s`` (a
         second signal in the run's cleanup, which may have come in :meth:`finish` or after it);
-        True once it has ended: the sink is then the caller's alone."""
+        True once it has ended: the sink is then the caller's alone. Told by an event of its
+        own, not ``Thread.join``: a join interrupted by a signal (here: in ``finish``) leaves
+        CPython 3.11's thread marked stopped while it still runs (bpo-45274's handler releases
+        the running thread's own lock), and the two threads then wrote the sink at once (seen:
+        a part reopened after the "settled" flush, and once an abort in pyarrow)."""
         try:
             self._queue.put(None, timeout=timeout_s)  # (one more end mark than finish's is harmless)
         except queue.Full:
             return False
-        self._thread.join(timeout_s)
-        return not self._thread.is_alive()
+        return self._done.wait(timeout_s)
 
     def finish(self, result: Any) -> Any:
         """Wait until every block is written; ``result`` (a LoopResult), made ``failed`` if the

@@ -205,14 +205,15 @@ def _execute(loaded, data_root, rerun, on_block, built, flag: StopFlag, on_note=
         # a second signal during cleanup: keep what is on disk (parts stay readable), say so;
         # the blocks the writer still has and its unfinished part go to disk first (milliseconds:
         # the merge is what is skipped), so that every row made is in a part, and counted
-        if offload is None or offload.settle(SETTLE_S):
+        if offload is None or offload.settle(SETTLE_S):  # the sinks are this thread's alone now
             try:
                 parquet.flush()
             except OSError:
                 pass
-        parquet.discard_stream()
-        if weights is not None:
-            weights.discard_stream()
+            parquet.discard_stream()
+            if weights is not None:
+                weights.discard_stream()
+        # (else the writer is stuck on the disk: the sinks are left to it, the repair tidies up)
         parquet_rows = parquet.rows_written
         first = (result.reason if result is not None and result.reason
                  else f"interrupted by {flag.signal or 'SIGINT'}")  # (a completed loop has none)
