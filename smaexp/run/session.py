@@ -206,13 +206,7 @@ def _execute(loaded, data_root, rerun, on_block, built, flag: StopFlag, on_note=
         # the blocks the writer still has and its unfinished part go to disk first (milliseconds:
         # the merge is what is skipped), so that every row made is in a part, and counted
         if offload is None or offload.settle(SETTLE_S):  # the sinks are this thread's alone now
-            try:
-                parquet.flush()
-            except OSError:
-                pass
-            parquet.discard_stream()
-            if weights is not None:
-                weights.discard_stream()
+            _keep_parts(parquet, weights)
         # (else the writer is stuck on the disk: the sinks are left to it, the repair tidies up)
         parquet_rows = parquet.rows_written
         first = (result.reason if result is not None and result.reason
@@ -224,13 +218,7 @@ def _execute(loaded, data_root, rerun, on_block, built, flag: StopFlag, on_note=
         result = result or LoopResult("aborted", meta["reason"], parquet_rows, 0.0)
     except OSError as exc:  # the disk filled or failed while closing: say so in the meta if we can
         reason = f"could not write the run's files ({exc.strerror or exc})"
-        try:  # the rows the sink holds into a part, if the disk takes them now
-            parquet.flush()
-        except OSError:
-            pass
-        parquet.discard_stream()
-        if weights is not None:
-            weights.discard_stream()
+        _keep_parts(parquet, weights)
         meta.update(status="failed", end_time=store.now_iso(), n_samples=parquet.rows_written,
                     reason=(result.reason + "; " if result and result.reason else "") + reason)
         try:
@@ -241,6 +229,19 @@ def _execute(loaded, data_root, rerun, on_block, built, flag: StopFlag, on_note=
         result = LoopResult("failed", meta["reason"], result.n_steps if result else 0,
                             result.wall_s if result else 0.0)
     return RunOutcome(run_id=run_id, run_dir=run_dir, meta=meta, result=result)
+
+
+def _keep_parts(parquet, weights) -> None:
+    """A close cut short (a second signal, a failing disk): the rows the sink holds into a part,
+    if the disk takes them now, and the streamed files dropped: the parts are the run's record
+    (``smaexp runs --repair`` merges them)."""
+    try:
+        parquet.flush()
+    except OSError:
+        pass
+    parquet.discard_stream()
+    if weights is not None:
+        weights.discard_stream()
 
 
 def _close(run_dir: Path, meta: dict, built: Built, sinks: list, result: LoopResult,
