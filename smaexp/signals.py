@@ -210,12 +210,27 @@ class _Periodic(Signal):
         self._t0 = _finite("start", start)
 
     def _cycles(self, t):
-        """Cycles elapsed since the start (phase included); held at the start before it."""
-        return self._f * np.maximum(t - self._t0, 0.0) + self._ph
+        """Cycles elapsed since the start (phase included), ``f max(t - start, 0) + phase``:
+        held at the start before it. A new array, computed in place (a block's reference is
+        evaluated per block of the loop: one array instead of four)."""
+        c = np.empty(t.shape)
+        np.subtract(t, self._t0, out=c)
+        np.maximum(c, 0.0, out=c)
+        np.multiply(c, self._f, out=c)
+        np.add(c, self._ph, out=c)
+        return c
+
+    def _fraction(self, t):
+        """The cycle fraction ``s = cycles mod 1``, as ``cycles - floor(cycles)``: the same
+        bits as ``np.mod(cycles, 1.0)`` for every double (fmod by 1 is exact, and where numpy
+        adds 1 to a negative remainder the one rounding is that of ``x - floor(x)``; both are
+        NaN at +-inf; tests/test_signals.py checks it bit for bit), at a tenth of the cost."""
+        c = self._cycles(t)
+        np.subtract(c, np.floor(c), out=c)
+        return c
 
     def _eval(self, t):
-        s = np.mod(self._cycles(t), 1.0)
-        return self._c + self._a * self._wave(s)
+        return self._c + self._a * self._wave(self._fraction(t))
 
 
 class Sine(_Periodic):
@@ -223,6 +238,15 @@ class Sine(_Periodic):
 
     def _wave(self, s):
         return np.sin(2.0 * np.pi * s)
+
+    def _eval(self, t):
+        # in place, the same operations as _Periodic._eval: offset + amplitude * sin(2 pi s)
+        x = self._fraction(t)
+        np.multiply(x, 2.0 * np.pi, out=x)
+        np.sin(x, out=x)
+        np.multiply(x, self._a, out=x)
+        np.add(x, self._c, out=x)
+        return x
 
 
 class Triangle(_Periodic):

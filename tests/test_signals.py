@@ -194,3 +194,44 @@ def test_periodic_signals_stay_in_band_and_repeat(offset, amp, f, ph):
         assert np.all(y <= offset + amp + 1e-9 * (1 + abs(offset) + amp))
         assert np.all(y >= offset - amp - 1e-9 * (1 + abs(offset) + amp))
         np.testing.assert_allclose(sig(t + 1.0 / f), y, atol=1e-6 * (1 + amp + abs(offset)))
+
+
+def _bits(x):
+    return np.asarray(x, dtype=np.float64).view(np.int64)
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.floats(allow_nan=True, allow_infinity=True, width=64), min_size=1, max_size=50))
+def test_fraction_by_floor_is_np_mod_bit_for_bit(xs):
+    """The periodic signals take ``cycles mod 1`` as ``cycles - floor(cycles)``: the same bits
+    as ``np.mod(cycles, 1.0)`` for every double (negative ones, where numpy adds 1 to fmod's
+    remainder, tiny ones, whose fraction rounds to 1.0, huge ones, +-0, +-inf, NaN)."""
+    x = np.array(xs + [0.0, -0.0, -1e-300, -5e-324, 1 - 2**-53, -(1 - 2**-53), 2.0**52 + 0.5,
+                       -(2.0**52) - 0.5, 2.0**53, np.inf, -np.inf, np.nan])
+    with np.errstate(invalid="ignore"):
+        old = np.mod(x, 1.0)
+        new = x - np.floor(x)
+    same = (_bits(old) == _bits(new)) | (np.isnan(old) & np.isnan(new))
+    assert same.all(), x[~same]
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.floats(-1e3, 1e3), st.floats(-1e3, 1e3), st.floats(1e-4, 1e3), st.floats(-1e4, 1e4),
+       st.floats(-100.0, 100.0), st.floats(0.01, 0.99))
+def test_periodic_signals_are_their_np_mod_formula_bit_for_bit(offset, amp, f, ph, start, duty):
+    """The periodic signals' in-place evaluation gives the bits of their defining formula
+    ``offset + amplitude * w(np.mod(f max(t - start, 0) + phase / 360, 1))`` (the datasets of
+    earlier versions were made by it)."""
+    t = np.concatenate([np.arange(2000) * 1e-3, np.arange(200) * 7.3 - 50.0])
+    s = np.mod(f * np.maximum(t - start, 0.0) + ph / 360.0, 1.0)
+    waves = {S.Sine: np.sin(2.0 * np.pi * s),
+             S.Triangle: np.where(s < 0.25, 4.0 * s, np.where(s < 0.75, 2.0 - 4.0 * s, 4.0 * s - 4.0)),
+             S.Square: np.where(s < duty, 1.0, -1.0)}
+    for cls, w in waves.items():
+        kw = dict(offset=offset, amplitude=amp, frequency_hz=f, phase_deg=ph, start=start)
+        if cls is S.Square:
+            kw["duty"] = duty
+        sig = cls(**kw)
+        np.testing.assert_array_equal(_bits(sig(t)), _bits(offset + amp * w))
+        assert _bits(sig(t[7])) == _bits(offset + amp * w[7])  # a scalar time: a 0-d array
+        assert sig(t.reshape(10, -1)).shape == (10, 220)
