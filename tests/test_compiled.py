@@ -129,6 +129,28 @@ def test_inverse_kp_bit_identical(path, sets):
     _same_adaptive(p, c)
 
 
+def _bits(x):
+    return np.ascontiguousarray(x, dtype=np.float64).view(np.int64)
+
+
+@pytest.mark.parametrize("sets", [["duration=3"], ["duration=2", "controller.command_history=reference"]])
+def test_adaptive_kp_skipping_zero_columns_is_bit_for_bit(sets):
+    """The thesis rig's adaptive KP: its 0-18 mm grid's top columns stay zero (the wire moves
+    to ~12 mm), which the compiled steps skip (smaexp.models._kernels.zero_columns): every
+    column, weight and kappa bit for bit, signed zeros included."""
+    p, c = _both(_spec(RIG / "sine_kp_thesis.yaml", *sets))
+    _same_adaptive(p, c)
+    (_, cp_, bp), (_, cc, bc) = p, c
+    for k in cp_:
+        assert np.array_equal(_bits(cp_[k]), _bits(cc[k])) or np.isnan(cp_[k]).any(), k
+    assert np.array_equal(_bits(bp.controller.weight_vector()), _bits(bc.controller.weight_vector()))
+    for m in ("identification_memory", "command_memory"):
+        kp_, kc_ = getattr(bp.controller, m).kappa, getattr(bc.controller, m).kappa
+        assert np.array_equal(_bits(kp_), _bits(kc_))
+    kappa = bc.controller.identification_memory.kappa
+    assert kappa[:, -3:].max() == 0.0 < kappa[0, 0]   # not vacuous: zero columns were there
+
+
 def test_inverse_glomap_adaptive_bit_identical():
     # g11 adapting too (the spec's gain is 0), the rate model, and the cooling network
     p, c = _both(_spec(THESIS / "sine_glomap.yaml", "duration=3", "controller.gain=10",

@@ -28,7 +28,7 @@ from ._loop_kernel import (A_ADAPT, A_COOL, A_GAIN, A_GHI, A_GLO, A_HIB, A_LEAD,
                            O_DUTY, O_ERR, O_I, O_P, O_CREC, O_PRED, O_RERR, O_RREC, O_T, O_TC, O_TT, O_V, O_VREC, O_XI, R_D,
                            R_I, R_P, _BRANCH_RATE, glo_fit1, glo_predict1, log_add, pid_update,
                            safety_check, sensor_read)
-from ._loop_kp import _kp_model, _record
+from ._loop_kp import _kp_model, _record, kc_reset
 from ._loop_faults import apply_edges, fault_read
 from ._loop_kppi import kppi_step
 from ._loop_oracle import oracle_command
@@ -115,8 +115,7 @@ def run_steps(k, m, dt, ref, i0, stop, par, st, mem, sen, sy, zt, zd, zi, mv,
     projected = False
     faults = ev.shape[0] > 0  # the plant's fault edges (smaexp.compiled._loop_faults)
     replay = rrows.shape[0] > 0  # a replay: the measurements after each step, recorded
-    if kc.shape[0] > 0:
-        kc[kc.shape[0] - 1] = 0.0  # the memory may have been set from outside since the last block
+    kc_reset(kc)  # the memory may have been set from outside since the last block
     for j in range(m):
         t = k * dt
         r = ref[i0 + j]

@@ -13,7 +13,8 @@ import numpy as np
 from numba import njit, uint64
 
 from ..models._kernels import (_U1, _U2, _U3, _U4, _fall_row, _kp_adapt_one, _kp_advance,
-                               _rise_row, _update_row)
+                               _rise_row, _update_row, grow_columns, kp_advance_cols, row_span,
+                               zero_columns)
 from ._loop_kernel import (A_ADAPT, A_COOL, A_DTG, A_EVERY, A_GHI, A_GLO, A_RATE, A_TRACK,
                            A_WIRE, B_NEXTW, C_GLO, kp_output, log_add)
 
@@ -32,35 +33,35 @@ def _kp_step(kappa, theta, s, inv_a, state, u, rv):
 
 
 @njit(inline="always", **_STEP)
-def _probe_rise(src, theta, rv, i, K):
+def _probe_rise(src, theta, rv, i, K, J):
     """Row i's sum theta_ij kappa_ij after a rising sample, as _rise_row computes it (same
-    four interleaved accumulators), writing nothing."""
+    four interleaved accumulators, the zero columns from J on skipped), writing nothing."""
     a0 = 0.0; a1 = 0.0; a2 = 0.0; a3 = 0.0
-    iu = uint64(i)
-    Ku = uint64(K)
+    iu, full, reach, Ju = row_span(i, K, J)
     j = iu
-    while j + _U3 < Ku:
+    while j < reach:
         a0 += theta[iu, j] * max(src[iu, j], rv[j]); a1 += theta[iu, j + _U1] * max(src[iu, j + _U1], rv[j + _U1])
         a2 += theta[iu, j + _U2] * max(src[iu, j + _U2], rv[j + _U2]); a3 += theta[iu, j + _U3] * max(src[iu, j + _U3], rv[j + _U3])
         j += _U4
-    while j < Ku:
+    j = full
+    while j < Ju:
         a0 += theta[iu, j] * max(src[iu, j], rv[j])
         j += _U1
     return (a0 + a1) + (a2 + a3)
 
 
 @njit(inline="always", **_STEP)
-def _probe_fall(src, theta, r, i, K):
+def _probe_fall(src, theta, r, i, K, J):
     """Row i's sum after a falling (or equal, r = 1) sample, as _fall_row, writing nothing."""
     a0 = 0.0; a1 = 0.0; a2 = 0.0; a3 = 0.0
-    iu = uint64(i)
-    Ku = uint64(K)
+    iu, full, reach, Ju = row_span(i, K, J)
     j = iu
-    while j + _U3 < Ku:
+    while j < reach:
         a0 += theta[iu, j] * min(src[iu, j], r); a1 += theta[iu, j + _U1] * min(src[iu, j + _U1], r)
         a2 += theta[iu, j + _U2] * min(src[iu, j + _U2], r); a3 += theta[iu, j + _U3] * min(src[iu, j + _U3], r)
         j += _U4
-    while j < Ku:
+    j = full
+    while j < Ju:
         a0 += theta[iu, j] * min(src[iu, j], r)
         j += _U1
     return (a0 + a1) + (a2 + a3)
@@ -81,18 +82,18 @@ def _kp_probe(src, theta, s, inv_a, prev, u, rv):
         for i in range(K):
             if src[i, i] == 0.0 and rv[i] == 0.0:
                 continue
-            y += _probe_rise(src, theta, rv, i, K)
+            y += _probe_rise(src, theta, rv, i, K, K)
     elif u < prev:
         for i in range(K):
             if src[i, i] == 0.0:
                 continue
             r = min(max((u - s[i]) * inv_a, 0.0), 1.0)
-            y += _probe_fall(src, theta, r, i, K)
+            y += _probe_fall(src, theta, r, i, K, K)
     else:
         for i in range(K):
             if src[i, i] == 0.0:
                 continue
-            y += _probe_fall(src, theta, 1.0, i, K)
+            y += _probe_fall(src, theta, 1.0, i, K, K)
     return y
 
 
@@ -115,7 +116,8 @@ def _kp_probe(src, theta, s, inv_a, prev, u, rv):
 # r(u - s_j) > r(prev - s_j) (1), and only where r(u - s_j) > kappa_ij. The block's first use
 # checks both invariants over the whole memory (its state comes from outside the block) and
 # keeps no sums if one fails. ``kc``: [0, K) scratch, [K, 2K) the row sums, kc[2K] the state
-# (0: to check, 1: valid, -1: not used in this block).
+# (0: to check, 1: valid, -1: not used in this block), kc[2K + 1] the adaptive step's zero
+# columns (:func:`_zero_columns`).
 # ---------------------------------------------------------------------------------------------
 
 @njit(inline="always", **_STEP)
@@ -210,7 +212,7 @@ def _kp_step_sums(kappa, theta, s, inv_a, state, u, rv, kc):
             if kappa[i, i] == 0.0 and rv[i] == 0.0:
                 continue
             if i <= jhi and _rises(kappa, rv, i, jlo, jhi):
-                kc[K + i] = _rise_row(kappa, theta, rv, i, K)[0]
+                kc[K + i] = _rise_row(kappa, theta, rv, i, K, K)[0]
             y += kc[K + i]
     elif u < prev:
         for i in range(K):
@@ -219,7 +221,7 @@ def _kp_step_sums(kappa, theta, s, inv_a, state, u, rv, kc):
                 continue
             r = min(max((u - s[i]) * inv_a, 0.0), 1.0)
             if r < kii:
-                kc[K + i] = _fall_row(kappa, theta, r, i, K)[0]
+                kc[K + i] = _fall_row(kappa, theta, r, i, K, K)[0]
             y += kc[K + i]
     else:
         for i in range(K):
@@ -245,7 +247,7 @@ def _kp_probe_sums(src, theta, s, inv_a, prev, u, rv, kc):
             if src[i, i] == 0.0 and rv[i] == 0.0:
                 continue
             if i <= jhi and _rises(src, rv, i, jlo, jhi):
-                y += _probe_rise(src, theta, rv, i, K)
+                y += _probe_rise(src, theta, rv, i, K, K)
             else:
                 y += kc[K + i]
     elif u < prev:
@@ -254,7 +256,7 @@ def _kp_probe_sums(src, theta, s, inv_a, prev, u, rv, kc):
             if kii == 0.0:
                 continue
             r = min(max((u - s[i]) * inv_a, 0.0), 1.0)
-            y += _probe_fall(src, theta, r, i, K) if r < kii else kc[K + i]
+            y += _probe_fall(src, theta, r, i, K, K) if r < kii else kc[K + i]
     else:
         for i in range(K):
             if src[i, i] != 0.0:
@@ -307,17 +309,19 @@ def _kp_model(cp, t, reference, d, T, dt, theta, blo, bhi, grid, inv_a, kid, sid
     if (cp[A_ADAPT] != 0.0 and cp[A_GLO] <= d <= cp[A_GHI] and cp[A_TRACK] != 0.0
             and cp[A_WIRE] != 0.0):
         e, cmd = _adapt_probe(kid, theta, grid, inv_a, sid, d, T, cp[A_DTG], blo, bhi, rv,
-                              reference)
+                              reference, kc)
         pred = T - e if e == e else kp_output(theta, kid, flat)
         log_add(lg, lgs, t, e, cp[A_GLO] <= d <= cp[A_GHI])
         return cmd, pred, e
     if cp[A_ADAPT] != 0.0 and cp[A_GLO] <= d <= cp[A_GHI]:
-        e = _kp_adapt_one(kid, theta, grid, inv_a, sid, d, T, cp[A_DTG], blo, bhi, rv)
+        e = _adapt_one(kid, theta, grid, inv_a, sid, d, T, cp[A_DTG], blo, bhi, rv, kc)
         pred = T - e if e == e else kp_output(theta, kid, flat)
     elif cp[A_ADAPT] == 0.0:
+        kc[2 * grid.shape[0] + 1] = 0.0  # the memory steps here: its zero columns to be found again
         pred = _kp_step_sums(kid, theta, grid, inv_a, sid, d, rv, kc)
         e = T - pred
     else:
+        kc[2 * grid.shape[0] + 1] = 0.0
         pred = _kp_step(kid, theta, grid, inv_a, sid, d, rv)
         e = T - pred
     log_add(lg, lgs, t, e, cp[A_GLO] <= d <= cp[A_GHI])
@@ -330,19 +334,24 @@ def _kp_model(cp, t, reference, d, T, dt, theta, blo, bhi, grid, inv_a, kid, sid
     return _kp_step(kcmd, theta, grid, inv_a, scmd, reference, rv), pred, e
 
 
-@njit(inline="always", **_STEP)
-def _adapt_probe(kid, theta, grid, inv_a, sid, d, T, dtg, blo, bhi, rv, reference):
+@njit(**_STEP)  # a call: inlined into run_steps it ran 176 against 136 ns a step
+def _adapt_probe(kid, theta, grid, inv_a, sid, d, T, dtg, blo, bhi, rv, reference, kc):
     """``_kp_adapt_one`` then ``_kp_probe(kid, theta, ..., sid[0], reference)`` (the adaptive
     KP with ``command_history: wire``) in one pass over the rows after the advance: row i's
     weights are updated (eq. (26) with projection), then the probe's row sum reads them. The
     probe's row i reads only row i of theta, which is final once its update is done, so every
     weight and every sum is the one the two calls give, operation by operation and in their
-    order. Returns (e, command); the cases in which ``_kp_adapt_one`` changes no weight (a
-    non-finite d, T or step) go through the two calls themselves."""
+    order. The memory's zero columns (``kc[KC_COLS]``, :func:`_zero_columns`) are skipped
+    by the advance, the update and the probe: the same bits. Returns (e, command); the cases
+    in which ``_kp_adapt_one`` changes no weight (a non-finite d, T or step) go through the
+    two calls themselves."""
     if not np.isfinite(d):
         e = _kp_adapt_one(kid, theta, grid, inv_a, sid, d, T, dtg, blo, bhi, rv)
         return e, _kp_probe(kid, theta, grid, inv_a, sid[0], reference, rv)
-    yh, kk = _kp_advance(kid, theta, grid, inv_a, sid, d, rv)
+    J = _zero_columns(kc, kid, theta, blo, bhi, inv_a)
+    yh, kk, J = kp_advance_cols(kid, theta, grid, inv_a, sid, d, rv, J)
+    K = grid.shape[0]
+    kc[2 * K + 1] = J + 1.0
     if not np.isfinite(T):
         return np.nan, _kp_probe(kid, theta, grid, inv_a, sid[0], reference, rv)
     e = T - yh
@@ -351,34 +360,80 @@ def _adapt_probe(kid, theta, grid, inv_a, sid, d, T, dtg, blo, bhi, rv, referenc
         if np.isfinite(g):
             _kp_update(kid, theta, blo, bhi, g)
         return e, _kp_probe(kid, theta, grid, inv_a, sid[0], reference, rv)
-    K = grid.shape[0]
-    Ku = uint64(K)
+    Ju = uint64(J)
     prev = sid[0]
     y = 0.0
     if reference > prev:
         for j in range(K):
             rv[j] = min(max((reference - grid[j]) * inv_a, 0.0), 1.0)
-        for i in range(Ku):
+        Jp = grow_columns(rv, K, J)  # the probe's memory reaches as far as the reference
+        for i in range(Jp):
             if kid[i, i] == 0.0:
                 if rv[i] == 0.0:
                     continue
             else:
-                _update_row(kid, theta, blo, bhi, g, i, Ku)
-            y += _probe_rise(kid, theta, rv, i, K)
+                _update_row(kid, theta, blo, bhi, g, i, Ju)
+            y += _probe_rise(kid, theta, rv, i, K, Jp)
     elif reference < prev:
-        for i in range(Ku):
+        for i in range(J):
             if kid[i, i] == 0.0:
                 continue
-            _update_row(kid, theta, blo, bhi, g, i, Ku)
+            _update_row(kid, theta, blo, bhi, g, i, Ju)
             r = min(max((reference - grid[i]) * inv_a, 0.0), 1.0)
-            y += _probe_fall(kid, theta, r, i, K)
+            y += _probe_fall(kid, theta, r, i, K, J)
     else:
-        for i in range(Ku):
+        for i in range(J):
             if kid[i, i] == 0.0:
                 continue
-            _update_row(kid, theta, blo, bhi, g, i, Ku)
-            y += _probe_fall(kid, theta, 1.0, i, K)
+            _update_row(kid, theta, blo, bhi, g, i, Ju)
+            y += _probe_fall(kid, theta, 1.0, i, K, J)
     return e, y
+
+
+@njit(**_STEP)
+def _adapt_one(kid, theta, grid, inv_a, sid, d, T, dtg, blo, bhi, rv, kc):
+    """``_kp_adapt_one`` (eqs. (25), (26), (29)) with the memory's zero columns skipped by the
+    advance and the update (:func:`_zero_columns`): the same memory, weights and error."""
+    if not np.isfinite(d):
+        return np.nan
+    J = _zero_columns(kc, kid, theta, blo, bhi, inv_a)
+    yh, kk, J = kp_advance_cols(kid, theta, grid, inv_a, sid, d, rv, J)
+    kc[2 * grid.shape[0] + 1] = J + 1.0
+    if not np.isfinite(T):
+        return np.nan
+    e = T - yh
+    g = dtg * e / (1.0 + kk)
+    if not np.isfinite(g):
+        return e
+    Ju = uint64(J)
+    for i in range(Ju):  # rows from J on are zero (skipped by _kp_adapt_one too)
+        if kid[i, i] == 0.0:
+            continue
+        _update_row(kid, theta, blo, bhi, g, i, Ju)
+    return e
+
+
+@njit(inline="always", **_STEP)
+def _zero_columns(kc, kid, theta, blo, bhi, inv_a):
+    """The identification memory's first zero column J (:func:`smaexp.models._kernels.zero_columns`),
+    kept in ``kc[2K + 1]`` as J + 1 while the adaptive step keeps it (0: to find, as at a
+    block's start and after any other step of the memory)."""
+    K = kid.shape[0]
+    c = kc[2 * K + 1]
+    if c > 0.0:
+        return int(c) - 1
+    return zero_columns(kid, theta, blo, bhi, inv_a)
+
+
+@njit(inline="always", **_STEP)
+def kc_reset(kc):
+    """A block's start: the row sums to check, the zero columns to find (the memory and the
+    weights may have been set from outside since the last block)."""
+    n = kc.shape[0]  # 2K + 2 (KP), 1 (another controller's placeholder)
+    if n > 0:
+        kc[n - 1] = 0.0
+    if n > 1:
+        kc[n - 2] = 0.0
 
 
 @njit(inline="always", **_STEP)

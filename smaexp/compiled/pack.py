@@ -186,7 +186,7 @@ def pack_controller(ex, c) -> None:
         K = int(c.model.K)
         ex.kp_arrays = (c.model.theta_, c._lo, c._hi, c.model.grid_, float(c._id._inv_a),
                         c._id._kappa, c._id._state, c._cmd._kappa, c._cmd._state, np.empty(K),
-                        np.empty(K * K + L.PAIRWISE_SCRATCH), np.zeros(2 * K + 1))  # (the last: _loop_kp's row sums)
+                        np.empty(K * K + L.PAIRWISE_SCRATCH), np.zeros(2 * K + 2))  # (the last: _loop_kp's kc)
         if isinstance(c, InverseKPPIController):
             ex.kind = L.C_KPPI
             ex.kppi_arrays = _kppi_arrays(c)

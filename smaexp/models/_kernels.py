@@ -12,6 +12,8 @@ KP memory layout: ``kappa`` is a full K x K array of which only the upper triang
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numba import njit, uint64
 
@@ -30,15 +32,32 @@ _STEP = dict(_JIT, _nrt=False)
 # ----------------------------------------------------------------------------------------------
 
 @njit(inline="always", **_STEP)
-def _rise_row(kappa, theta, rv, i, K):
-    """Row i, rising input: kappa_ij = max(kappa_ij, r(u - s_j)) for j >= i; returns the
-    row's sum theta_ij kappa_ij and sum kappa_ij^2 (four interleaved accumulators)."""
-    a0 = 0.0; a1 = 0.0; a2 = 0.0; a3 = 0.0
-    q0 = 0.0; q1 = 0.0; q2 = 0.0; q3 = 0.0
+def row_span(i, K, J):
+    """Where row i's loops run when its columns from ``J`` on are zero (all of them for J = K):
+    (i, end of the four-at-a-time part of the whole row, end of the groups of four that reach
+    a column below J, J). Element j >= i of the row goes to accumulator (j - i) % 4 in the
+    whole row's groups of four and to the first one after them; skipping groups and
+    remainder columns that are all at or past J leaves every accumulator its terms, so the
+    sums are the whole row's (a zero kappa adds theta * 0 = +-0, which changes no sum that is
+    not -0, and none is: they start at +0). The columns' condition: :func:`zero_columns`."""
     iu = uint64(i)
     Ku = uint64(K)
+    Ju = uint64(J)
+    full = iu + ((Ku - iu) // _U4) * _U4
+    reach = iu + ((Ju - iu + _U3) // _U4) * _U4 if Ju > iu else iu
+    return iu, full, min(full, reach), Ju
+
+
+@njit(inline="always", **_STEP)
+def _rise_row(kappa, theta, rv, i, K, J):
+    """Row i, rising input: kappa_ij = max(kappa_ij, r(u - s_j)) for j >= i; returns the
+    row's sum theta_ij kappa_ij and sum kappa_ij^2 (four interleaved accumulators). Columns
+    from J on are zero and stay zero (rv_j = 0 there): skipped (:func:`row_span`)."""
+    a0 = 0.0; a1 = 0.0; a2 = 0.0; a3 = 0.0
+    q0 = 0.0; q1 = 0.0; q2 = 0.0; q3 = 0.0
+    iu, full, reach, Ju = row_span(i, K, J)
     j = iu
-    while j + _U3 < Ku:
+    while j < reach:
         k0 = max(kappa[iu, j], rv[j]); k1 = max(kappa[iu, j + _U1], rv[j + _U1])
         k2 = max(kappa[iu, j + _U2], rv[j + _U2]); k3 = max(kappa[iu, j + _U3], rv[j + _U3])
         kappa[iu, j] = k0; kappa[iu, j + _U1] = k1; kappa[iu, j + _U2] = k2; kappa[iu, j + _U3] = k3
@@ -46,21 +65,22 @@ def _rise_row(kappa, theta, rv, i, K):
         a2 += theta[iu, j + _U2] * k2; a3 += theta[iu, j + _U3] * k3
         q0 += k0 * k0; q1 += k1 * k1; q2 += k2 * k2; q3 += k3 * k3
         j += _U4
-    while j < Ku:
+    j = full
+    while j < Ju:
         k0 = max(kappa[iu, j], rv[j]); kappa[iu, j] = k0
         a0 += theta[iu, j] * k0; q0 += k0 * k0
         j += _U1
     return (a0 + a1) + (a2 + a3), (q0 + q1) + (q2 + q3)
 @njit(inline="always", **_STEP)
-def _fall_row(kappa, theta, r, i, K):
+def _fall_row(kappa, theta, r, i, K, J):
     """Row i, falling input: kappa_ij = min(kappa_ij, r(u - s_i)) for j >= i (r = 1 leaves
-    the row unchanged); returns the row's two sums as :func:`_rise_row`."""
+    the row unchanged); returns the row's two sums as :func:`_rise_row` (columns from J on
+    zero: skipped, min(+0, r) = +0 for r >= 0)."""
     a0 = 0.0; a1 = 0.0; a2 = 0.0; a3 = 0.0
     q0 = 0.0; q1 = 0.0; q2 = 0.0; q3 = 0.0
-    iu = uint64(i)
-    Ku = uint64(K)
+    iu, full, reach, Ju = row_span(i, K, J)
     j = iu
-    while j + _U3 < Ku:
+    while j < reach:
         k0 = min(kappa[iu, j], r); k1 = min(kappa[iu, j + _U1], r)
         k2 = min(kappa[iu, j + _U2], r); k3 = min(kappa[iu, j + _U3], r)
         kappa[iu, j] = k0; kappa[iu, j + _U1] = k1; kappa[iu, j + _U2] = k2; kappa[iu, j + _U3] = k3
@@ -68,7 +88,8 @@ def _fall_row(kappa, theta, r, i, K):
         a2 += theta[iu, j + _U2] * k2; a3 += theta[iu, j + _U3] * k3
         q0 += k0 * k0; q1 += k1 * k1; q2 += k2 * k2; q3 += k3 * k3
         j += _U4
-    while j < Ku:
+    j = full
+    while j < Ju:
         k0 = min(kappa[iu, j], r); kappa[iu, j] = k0
         a0 += theta[iu, j] * k0; q0 += k0 * k0
         j += _U1
@@ -83,38 +104,90 @@ def _kp_advance(kappa, theta, s, inv_a, state, u, rv):
     order (four interleaved accumulators per row, then rows in order), so every entry point
     (step, predict, adapt) gives bit-identical results.
     """
+    y, kk, _ = kp_advance_cols(kappa, theta, s, inv_a, state, u, rv, s.shape[0])
+    return y, kk
+
+
+@njit(inline="always", **_STEP)
+def grow_columns(rv, K, J):
+    """The zero columns' start after a rising input whose ridges are ``rv``: the column after
+    the last nonzero ``rv_j`` if that is at or past ``J``, else ``J``."""
+    j = K - 1
+    while j >= J:
+        if rv[j] != 0.0:
+            return j + 1
+        j -= 1
+    return J
+
+
+@njit(inline="always", **_STEP)
+def kp_advance_cols(kappa, theta, s, inv_a, state, u, rv, J):
+    """:func:`_kp_advance` where every column from ``J`` on is zero (:func:`zero_columns`;
+    J = K: no such column): the same memory and sums, bit for bit, without the zero columns'
+    work. Returns (output, kappa.kappa, J after the step: a rising input may reach further)."""
     K = s.shape[0]
     prev = state[0]
     y = 0.0
     kk = 0.0
     # A row whose diagonal kappa is 0 is all zero (kappa_ii is the row's maximum) and adds
     # exactly 0 to both sums; it stays zero unless a rising input lifts r(u - s_i) above 0.
+    # Rows from J on have kappa_ii = 0 (their diagonal is in a zero column).
     if u > prev:
         for j in range(K):
             rv[j] = min(max((u - s[j]) * inv_a, 0.0), 1.0)
-        for i in range(K):
+        J = grow_columns(rv, K, J)
+        for i in range(J):
             if kappa[i, i] == 0.0 and rv[i] == 0.0:
                 continue
-            a, q = _rise_row(kappa, theta, rv, i, K)
+            a, q = _rise_row(kappa, theta, rv, i, K, J)
             y += a
             kk += q
     elif u < prev:
-        for i in range(K):
+        for i in range(J):
             if kappa[i, i] == 0.0:
                 continue
             r = min(max((u - s[i]) * inv_a, 0.0), 1.0)
-            a, q = _fall_row(kappa, theta, r, i, K)
+            a, q = _fall_row(kappa, theta, r, i, K, J)
             y += a
             kk += q
     else:
-        for i in range(K):
+        for i in range(J):
             if kappa[i, i] == 0.0:
                 continue
-            a, q = _fall_row(kappa, theta, 1.0, i, K)
+            a, q = _fall_row(kappa, theta, 1.0, i, K, J)
             y += a
             kk += q
     state[0] = u
-    return y, kk
+    return y, kk, J
+
+
+@njit(**_STEP)
+def zero_columns(kappa, theta, lower, upper, inv_a):
+    """The first column ``J`` from which on every column of the memory is zero in a way its
+    steps keep and its sums may skip (K if none is, or if the condition fails): every
+    ``kappa_ij`` there is +0 (a step then leaves it +0: max(+0, rv_j) with rv_j = +-0 past
+    the last nonzero ridge, min(+0, r) for r >= 0), every weight and bound there finite and not
+    -0 (``theta_ij * 0`` is then +-0, which moves no sum, and an update ``theta + g * 0`` then
+    clipped leaves the weight as it is), and ``inv_a`` finite and positive (no ridge is NaN).
+    O(K^2): once per block, not per step."""
+    K = kappa.shape[0]
+    if not (inv_a > 0.0 and inv_a < np.inf):
+        return K
+    J = 0
+    for j in range(K - 1, -1, -1):
+        for i in range(j + 1):
+            k = kappa[i, j]
+            if k != 0.0 or math.copysign(1.0, k) < 0.0:
+                J = j + 1
+                break
+        if J:
+            break
+    for j in range(J, K):
+        for i in range(j + 1):
+            for x in (theta[i, j], lower[i, j], upper[i, j]):
+                if not np.isfinite(x) or (x == 0.0 and math.copysign(1.0, x) < 0.0):
+                    return K
+    return J
 
 
 @njit(**_JIT)
