@@ -163,8 +163,11 @@ def test_an_offloaded_write_failure_fails_the_compiled_run_and_keeps_its_rows(tm
         return real(self, block)
 
     monkeypatch.setattr(dataset.ParquetSink, "write", write)
-    out = execute(load_spec(THESIS / "sine_pi.yaml", ["duration=60", "outputs.executor=compiled"]), tmp_path)
-    assert out.meta["executor"] == "compiled"
+    from smaexp.compiled.executor import CompiledSteps
+    seconds = 3.5 * CompiledSteps.block_rows / 1000  # four blocks: the third write fails
+    out = execute(load_spec(THESIS / "sine_pi.yaml", [f"duration={seconds:g}", "outputs.executor=compiled"]),
+                  tmp_path)
+    assert out.meta["executor"] == "compiled" and len(calls) == 3
     assert out.meta["status"] == "failed" and "No space left" in out.meta["reason"]
     assert not (out.run_dir / STREAM_TMP).exists()
     rows = store.signals_rows(out.run_dir)

@@ -168,7 +168,10 @@ class CompiledSteps:
     Python around it: the reference's evaluation, the columns, the sinks' calls)."""
 
     chunk = 1 << 20
-    block_rows = 16384
+    #: 32768, not 16384: a 601 s PI sine's loop 0.237 -> 0.207 s (medians of 6 interleaved
+    #: processes, lower in 5; 65536: 0.244 -> 0.218, lower in 6 of 6), the adaptive KP's the same
+    #: within the noise (lower in 3 of 6 either way); peak memory 5-30 MB more
+    block_rows = 32768
     #: the next block's reference and normals are made on a helper thread while a block runs
     #: (smaexp.loop.ahead)
     prefetch = True

@@ -30,7 +30,7 @@ from .scoring import metric_columns, note_metrics, tracking_metrics
 #: controller at 1 kHz, four columns: 19 MB), so that the metrics need not read the file back; a
 #: longer run's are dropped at this size (what they held adds to its peak memory)
 KEPT_BYTES = 20 * 2**20
-#: blocks of the compiled loop (16384 rows, about 2 MB each) that may wait for the writer thread
+#: blocks of the compiled loop (32768 rows, a 6 MB buffer each) that may wait for the writer thread
 OFFLOAD_BLOCKS = 8
 #: after a second signal, how long the writer thread may take to write the blocks it still has
 SETTLE_S = 5.0
