@@ -4,7 +4,7 @@
                                                    [--seconds 120] [--repeats 7]
 
 The spec's run is taken by the compiled executor (:class:`smaexp.compiled.executor.CompiledSteps`)
-for ``--seconds`` of simulated time in blocks of 16384 steps, as ``smaexp run`` takes it, and
+for ``--seconds`` of simulated time in its blocks (32768 steps), as ``smaexp run`` takes it, and
 the whole block call (``run_steps``) is timed. Then each part of the step is timed alone, in
 a compiled loop of its own over the inputs that run recorded, from copies of the state the run
 started from: the wire (``wire_step``: heat balance, kinetics, reversal stack), the two sensors
