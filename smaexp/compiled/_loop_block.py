@@ -36,7 +36,7 @@ from ._loop_oracle import oracle_command
 _JIT = dict(cache=True, nogil=True, error_model="numpy")
 
 
-@njit(**_JIT)
+@njit(**_JIT, _nrt=False)  # (as run_steps: allocates nothing)
 def _glo_model(cp, cs, t, reference, d, T, dt, netp, P0, P1, P2, c0, c1, c2, G, vals, upd, lg,
                lgs, res):
     """InverseGloMapController.step up to ``_finish``: res = (T_cmd, prediction, error,
@@ -98,7 +98,15 @@ def _glo_model(cp, cs, t, reference, d, T, dt, netp, P0, P1, P2, c0, c1, c2, G, 
     res[3] = er
 
 
-@njit(**_JIT)
+#: without numba's reference counting, as the step kernels (smaexp/compiled/_loop_kernel.py,
+#: _STEP; the block allocates nothing either): with it, every array a function inlined here
+#: (inline="always": the safety checks, the KP model's step, a fault's reading) takes got an
+#: atomic increment and decrement per call. Over the thesis rig's recorded inputs, the adaptive
+#: KP's model step inlined into a loop: 232 ns a step with reference counting, 142 without
+#: (one process, min of 7); the block calls in bench_step_cost, old and new tree interleaved,
+#: 3 pairs each: the PI sine 149-153 -> 136-143 ns a step, the adaptive KP 382-401 -> 301-315,
+#: KP + PI 560-603 -> 480-514, GLO-MAP 524-569 -> 417-445
+@njit(**_JIT, _nrt=False)
 def run_steps(k, m, dt, ref, i0, stop, par, st, mem, sen, sy, zt, zd, zi, mv,
               kind, pp, ps, sf, ss, trip, cp, cs,
               theta, blo, bhi, grid, inv_a, kid, sid, kcmd, scmd, rv, flat, kc,
