@@ -334,7 +334,9 @@ def _kp_model(cp, t, reference, d, T, dt, theta, blo, bhi, grid, inv_a, kid, sid
     return _kp_step(kcmd, theta, grid, inv_a, scmd, reference, rv), pred, e
 
 
-@njit(**_STEP)  # a call: inlined into run_steps it ran 176 against 136 ns a step
+#: a call: inlined, the block call was no faster (291-401 against 290-302 ns a step, 3 pairs;
+#: in a small loop of its own 111 against 136, and with reference counting on 176 against 136)
+@njit(**_STEP)
 def _adapt_probe(kid, theta, grid, inv_a, sid, d, T, dtg, blo, bhi, rv, reference, kc):
     """``_kp_adapt_one`` then ``_kp_probe(kid, theta, ..., sid[0], reference)`` (the adaptive
     KP with ``command_history: wire``) in one pass over the rows after the advance: row i's
