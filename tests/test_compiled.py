@@ -136,7 +136,7 @@ def _bits(x):
 @pytest.mark.parametrize("sets", [["duration=3"], ["duration=2", "controller.command_history=reference"]])
 def test_adaptive_kp_skipping_zero_columns_is_bit_for_bit(sets):
     """The thesis rig's adaptive KP: its 0-18 mm grid's top columns stay zero (the wire moves
-    to ~12 mm), which the compiled steps skip (smaexp.models._kernels.zero_columns): every
+    to ~12 mm), which the compiled steps skip (smaexp.models._kp_columns.zero_columns): every
     column, weight and kappa bit for bit, signed zeros included."""
     p, c = _both(_spec(RIG / "sine_kp_thesis.yaml", *sets))
     _same_adaptive(p, c)

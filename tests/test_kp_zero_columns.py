@@ -1,4 +1,4 @@
-"""The KP memory's zero columns skipped (smaexp.models._kernels.zero_columns, the compiled
+"""The KP memory's zero columns skipped (smaexp.models._kp_columns.zero_columns, the compiled
 loop's adaptive steps in smaexp.compiled._loop_kp) against the full passes: every output, every
 kappa and every weight bit for bit (signed zeros included), on random histories that stay
 below the grid's top, jump above it, repeat, reverse and fall below its bottom, with weights
@@ -17,8 +17,8 @@ pytest.importorskip("numba")
 import smaexp.compiled.executor  # noqa: E402,F401 (first: it flushes a cache of the loop older than its sources)
 from smaexp.compiled._loop_kp import (_adapt_one, _adapt_probe, _kp_probe, _zero_columns,  # noqa: E402
                                       kc_reset)
-from smaexp.models._kernels import (_kp_adapt_one, _kp_advance, _project, kp_advance_cols,  # noqa: E402
-                                    row_span, zero_columns)
+from smaexp.models._kernels import _kp_adapt_one, _kp_advance, _project, kp_advance_cols  # noqa: E402
+from smaexp.models._kp_columns import row_span, zero_columns  # noqa: E402
 
 
 def bits(x):

@@ -13,8 +13,8 @@ import numpy as np
 from numba import njit, uint64
 
 from ..models._kernels import (_U1, _U2, _U3, _U4, _fall_row, _kp_adapt_one, _kp_advance,
-                               _rise_row, _update_row, grow_columns, kp_advance_cols, row_span,
-                               zero_columns)
+                               _rise_row, _update_row, kp_adapt_cols, kp_advance_cols)
+from ..models._kp_columns import grow_columns, row_span, zero_columns
 from ._loop_kernel import (A_ADAPT, A_COOL, A_DTG, A_EVERY, A_GHI, A_GLO, A_RATE, A_TRACK,
                            A_WIRE, B_NEXTW, C_GLO, kp_output, log_add)
 
@@ -343,7 +343,7 @@ def _adapt_probe(kid, theta, grid, inv_a, sid, d, T, dtg, blo, bhi, rv, referenc
     weights are updated (eq. (26) with projection), then the probe's row sum reads them. The
     probe's row i reads only row i of theta, which is final once its update is done, so every
     weight and every sum is the one the two calls give, operation by operation and in their
-    order. The memory's zero columns (``kc[KC_COLS]``, :func:`_zero_columns`) are skipped
+    order. The memory's zero columns (``kc[2K + 1]``, :func:`_zero_columns`) are skipped
     by the advance, the update and the probe: the same bits. Returns (e, command); the cases
     in which ``_kp_adapt_one`` changes no weight (a non-finite d, T or step) go through the
     two calls themselves."""
@@ -396,28 +396,15 @@ def _adapt_probe(kid, theta, grid, inv_a, sid, d, T, dtg, blo, bhi, rv, referenc
 def _adapt_one(kid, theta, grid, inv_a, sid, d, T, dtg, blo, bhi, rv, kc):
     """``_kp_adapt_one`` (eqs. (25), (26), (29)) with the memory's zero columns skipped by the
     advance and the update (:func:`_zero_columns`): the same memory, weights and error."""
-    if not np.isfinite(d):
-        return np.nan
     J = _zero_columns(kc, kid, theta, blo, bhi, inv_a)
-    yh, kk, J = kp_advance_cols(kid, theta, grid, inv_a, sid, d, rv, J)
+    e, J = kp_adapt_cols(kid, theta, grid, inv_a, sid, d, T, dtg, blo, bhi, rv, J)
     kc[2 * grid.shape[0] + 1] = J + 1.0
-    if not np.isfinite(T):
-        return np.nan
-    e = T - yh
-    g = dtg * e / (1.0 + kk)
-    if not np.isfinite(g):
-        return e
-    Ju = uint64(J)
-    for i in range(Ju):  # rows from J on are zero (skipped by _kp_adapt_one too)
-        if kid[i, i] == 0.0:
-            continue
-        _update_row(kid, theta, blo, bhi, g, i, Ju)
     return e
 
 
 @njit(inline="always", **_STEP)
 def _zero_columns(kc, kid, theta, blo, bhi, inv_a):
-    """The identification memory's first zero column J (:func:`smaexp.models._kernels.zero_columns`),
+    """The identification memory's first zero column J (:func:`smaexp.models._kp_columns.zero_columns`),
     kept in ``kc[2K + 1]`` as J + 1 while the adaptive step keeps it (0: to find, as at a
     block's start and after any other step of the memory)."""
     K = kid.shape[0]

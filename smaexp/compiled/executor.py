@@ -101,7 +101,8 @@ TRIPS = {
 _LOOP = (_loop_kernel, _loop_kp, _loop_kppi, _loop_oracle, _loop_faults, _loop_block)
 _SOURCES = (*(Path(m.__file__) for m in _LOOP), Path(W.__file__),
             Path(W.__file__).parent / "_wire_parts.py",
-            Path(__file__).parent.parent / "models" / "_kernels.py")
+            Path(__file__).parent.parent / "models" / "_kernels.py",
+            Path(__file__).parent.parent / "models" / "_kp_columns.py")
 
 
 def check_cache() -> None:

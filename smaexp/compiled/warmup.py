@@ -86,7 +86,7 @@ def cache_ready() -> bool | None:
 
 #: the sources numba's cache of the loop depends on (relative to the package; ``compiled/_loop_*``
 #: are globbed: every module of the loop)
-_LOOP_SOURCES = ("models/_kernels.py", "plants/_wire_kernel.py")
+_LOOP_SOURCES = ("models/_kernels.py", "models/_kp_columns.py", "plants/_wire_kernel.py")
 STAMP_PREFIX = "smaexp-loop-ready-"
 
 

@@ -12,10 +12,10 @@ KP memory layout: ``kappa`` is a full K x K array of which only the upper triang
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from numba import njit, uint64
+
+from ._kp_columns import grow_columns, row_span
 
 #: unsigned index steps: with unsigned indices numba adds no negative-index wrap-around to an
 #: array access (and LLVM can vectorize the loops); int64 + uint64 would be a float in numba
@@ -30,23 +30,6 @@ _STEP = dict(_JIT, _nrt=False)
 # ----------------------------------------------------------------------------------------------
 # KP operators, eqs (13)-(17)
 # ----------------------------------------------------------------------------------------------
-
-@njit(inline="always", **_STEP)
-def row_span(i, K, J):
-    """Where row i's loops run when its columns from ``J`` on are zero (all of them for J = K):
-    (i, end of the four-at-a-time part of the whole row, end of the groups of four that reach
-    a column below J, J). Element j >= i of the row goes to accumulator (j - i) % 4 in the
-    whole row's groups of four and to the first one after them; skipping groups and
-    remainder columns that are all at or past J leaves every accumulator its terms, so the
-    sums are the whole row's (a zero kappa adds theta * 0 = +-0, which changes no sum that is
-    not -0, and none is: they start at +0). The columns' condition: :func:`zero_columns`."""
-    iu = uint64(i)
-    Ku = uint64(K)
-    Ju = uint64(J)
-    full = iu + ((Ku - iu) // _U4) * _U4
-    reach = iu + ((Ju - iu + _U3) // _U4) * _U4 if Ju > iu else iu
-    return iu, full, min(full, reach), Ju
-
 
 @njit(inline="always", **_STEP)
 def _rise_row(kappa, theta, rv, i, K, J):
@@ -109,18 +92,6 @@ def _kp_advance(kappa, theta, s, inv_a, state, u, rv):
 
 
 @njit(inline="always", **_STEP)
-def grow_columns(rv, K, J):
-    """The zero columns' start after a rising input whose ridges are ``rv``: the column after
-    the last nonzero ``rv_j`` if that is at or past ``J``, else ``J``."""
-    j = K - 1
-    while j >= J:
-        if rv[j] != 0.0:
-            return j + 1
-        j -= 1
-    return J
-
-
-@njit(inline="always", **_STEP)
 def kp_advance_cols(kappa, theta, s, inv_a, state, u, rv, J):
     """:func:`_kp_advance` where every column from ``J`` on is zero (:func:`zero_columns`;
     J = K: no such column): the same memory and sums, bit for bit, without the zero columns'
@@ -159,35 +130,6 @@ def kp_advance_cols(kappa, theta, s, inv_a, state, u, rv, J):
             kk += q
     state[0] = u
     return y, kk, J
-
-
-@njit(**_STEP)
-def zero_columns(kappa, theta, lower, upper, inv_a):
-    """The first column ``J`` from which on every column of the memory is zero in a way its
-    steps keep and its sums may skip (K if none is, or if the condition fails): every
-    ``kappa_ij`` there is +0 (a step then leaves it +0: max(+0, rv_j) with rv_j = +-0 past
-    the last nonzero ridge, min(+0, r) for r >= 0), every weight and bound there finite and not
-    -0 (``theta_ij * 0`` is then +-0, which moves no sum, and an update ``theta + g * 0`` then
-    clipped leaves the weight as it is), and ``inv_a`` finite and positive (no ridge is NaN).
-    O(K^2): once per block, not per step."""
-    K = kappa.shape[0]
-    if not (inv_a > 0.0 and inv_a < np.inf):
-        return K
-    J = 0
-    for j in range(K - 1, -1, -1):
-        for i in range(j + 1):
-            k = kappa[i, j]
-            if k != 0.0 or math.copysign(1.0, k) < 0.0:
-                J = j + 1
-                break
-        if J:
-            break
-    for j in range(J, K):
-        for i in range(j + 1):
-            for x in (theta[i, j], lower[i, j], upper[i, j]):
-                if not np.isfinite(x) or (x == 0.0 and math.copysign(1.0, x) < 0.0):
-                    return K
-    return J
 
 
 @njit(**_JIT)
@@ -243,28 +185,34 @@ def _kp_adapt_one(kappa, theta, s, inv_a, state, u, y, dt_gamma, lower, upper, r
     e; NaN (and no weight change) when u or y is not finite (a non-finite u also keeps the
     memory); no weight change either if the step itself is not finite.
     """
+    return kp_adapt_cols(kappa, theta, s, inv_a, state, u, y, dt_gamma, lower, upper, rv,
+                         s.shape[0])[0]
+
+
+@njit(inline="always", **_STEP)
+def kp_adapt_cols(kappa, theta, s, inv_a, state, u, y, dt_gamma, lower, upper, rv, J):
+    """:func:`_kp_adapt_one` where every column from ``J`` on is zero (:func:`zero_columns`;
+    J = K: none): the same memory, weights and error, bit for bit. Returns (e, J after it)."""
     if not np.isfinite(u):
-        return np.nan
-    yh, kk = _kp_advance(kappa, theta, s, inv_a, state, u, rv)
+        return np.nan, J
+    yh, kk, J = kp_advance_cols(kappa, theta, s, inv_a, state, u, rv, J)
     if not np.isfinite(y):
-        return np.nan
+        return np.nan, J
     e = y - yh
     g = dt_gamma * e / (1.0 + kk)
     if not np.isfinite(g):
-        return e
-    K = s.shape[0]
-    # kappa_ii is its row's maximum, so a row whose diagonal is 0 is all zero and is skipped.
-    # Inside a row the update runs over every j without a test (so that LLVM vectorizes it): a
-    # zero kappa_ij adds g * 0 = 0 to a weight already inside its bounds (projected before the
-    # first step), which leaves its value as it is.
-    # (unsigned indices: numba then adds no negative-index wrap-around to each access, and
-    # LLVM vectorizes the row)
-    Ku = uint64(K)
-    for i in range(Ku):
+        return e, J
+    # kappa_ii is its row's maximum, so a row whose diagonal is 0 is all zero and is skipped
+    # (the rows from J on among them). Inside a row the update runs over every j below J
+    # without a test (so that LLVM vectorizes it): a zero kappa_ij adds g * 0 = 0 to a weight
+    # already inside its bounds (projected before the first step), which leaves its value as
+    # it is. (unsigned indices: numba then adds no negative-index wrap-around to each access)
+    Ju = uint64(J)
+    for i in range(Ju):
         if kappa[i, i] == 0.0:
             continue
-        _update_row(kappa, theta, lower, upper, g, i, Ku)
-    return e
+        _update_row(kappa, theta, lower, upper, g, i, Ju)
+    return e, J
 
 
 @njit(inline="always", **_STEP)
