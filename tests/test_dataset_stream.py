@@ -310,3 +310,30 @@ def test_a_part_that_cannot_be_written_loses_no_row_the_stream_has(tmp_path, mon
     assert [p.name for p in (tmp_path / store.PARTS).iterdir()] == []  # its temporary file removed
     assert sink.close("failed") == 20  # the streamed dataset held both blocks
     assert _steps(pq.read_table(tmp_path / store.SIGNALS)) == list(range(20))
+
+
+def test_rows_that_never_reached_the_disk_are_not_in_the_metrics(tmp_path, monkeypatch):
+    """A full disk: the stream and then the part fail. The metrics describe the rows in the
+    dataset, not the copies the sink kept of every row it received (they said 98 s of a run
+    whose dataset held none)."""
+    from smaexp.store import parts
+    real_part = parts.PartWriter.write
+    n_part = []
+
+    def stream_fails(self, table):
+        raise OSError(28, "No space left on device")
+
+    def part_fails_third(self, table):
+        n_part.append(table.num_rows)
+        if len(n_part) >= 3:
+            raise OSError(28, "No space left on device")
+        return real_part(self, table)
+
+    monkeypatch.setattr(streamed.StreamedDataset, "_write", stream_fails)
+    monkeypatch.setattr(parts.PartWriter, "write", part_fails_third)
+    out = execute(load_spec(THESIS / "sine_pi.yaml", ["duration=200", "outputs.executor=compiled"]), tmp_path)
+    assert out.meta["status"] == "failed" and "No space left" in out.meta["reason"]
+    rows = store.signals_rows(out.run_dir)   # 0, or a part completed by time (1 s) before
+    assert rows == out.meta["n_samples"] < sum(n_part)   # the dropped part's rows are gone
+    m = out.meta["metrics"]   # (the old close: 98 304 rows in all, whatever the dataset held)
+    assert (m.get("whole_run") or {}).get("n_samples", 0) == rows

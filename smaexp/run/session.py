@@ -265,7 +265,9 @@ def _close(run_dir: Path, meta: dict, built: Built, sinks: list, result: LoopRes
     else:
         n_samples = parquet.close(result.status)
     artifacts = {}
-    kept = parquet.kept if not skip_compact else None  # copies of every row written, or None
+    kept = parquet.kept if not skip_compact else None  # copies of every row received, or None
+    if kept is not None and any(len(c) != n_samples for c in kept.values()):
+        kept = None  # rows that did not reach the dataset (a full disk): the metrics read the file
     try:  # after the dataset: the models' fit errors are read from it (or from the kept columns)
         if weights is not None and result.status != "failed":
             artifacts = write_artifacts(built.controller, run_dir=run_dir, run_id=meta["run_id"],
