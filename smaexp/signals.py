@@ -230,23 +230,19 @@ class _Periodic(Signal):
         return c
 
     def _eval(self, t):
-        return self._c + self._a * self._wave(self._fraction(t))
+        # offset + amplitude * w(s), on the wave's own array (a new one: _wave may reuse s)
+        w = self._wave(self._fraction(t))
+        np.multiply(w, self._a, out=w)
+        np.add(w, self._c, out=w)
+        return w
 
 
 class Sine(_Periodic):
     """``offset + amplitude * sin(2 pi frequency_hz (t - start) + phase)``, phase in degrees."""
 
-    def _wave(self, s):
-        return np.sin(2.0 * np.pi * s)
-
-    def _eval(self, t):
-        # in place, the same operations as _Periodic._eval: offset + amplitude * sin(2 pi s)
-        x = self._fraction(t)
-        np.multiply(x, 2.0 * np.pi, out=x)
-        np.sin(x, out=x)
-        np.multiply(x, self._a, out=x)
-        np.add(x, self._c, out=x)
-        return x
+    def _wave(self, s):  # sin(2 pi s), in s's own array
+        np.multiply(s, 2.0 * np.pi, out=s)
+        return np.sin(s, out=s)
 
 
 class Triangle(_Periodic):
