@@ -8,6 +8,12 @@ float64 columns written a block at a time; its header says what and how). It is 
 the system's C compiler (``$CC``, else ``cc``, at ``-O2``) into a temporary folder, run for
 61 s and 601 s of simulated time in child processes, and its real-time factor is taken as
 smaexp's is: 540 s over the difference of the median wall times, so process start-up cancels.
+
+Each timed run writes a new file, removed after its timing (as each smaexp run writes a new run
+folder): a run that overwrote the previous run's file paid for freeing that file's pages at its
+``fopen``. Measured with the file reused, interleaved 61 s / 601 s: the 61 s run 49.9 ms
+(median of 7) against 18.4 ms with a new file, the 601 s run 158.8 against 144.6 ms (it freed
+a 61 s file), so the difference shrank and the yardstick read 4960x instead of 4280x.
 """
 
 from __future__ import annotations
@@ -49,10 +55,15 @@ def settle() -> None:
 
 
 def _wall(exe: Path, duration: float, out: Path) -> float:
+    """Wall time of one run writing the new file ``out``, which is removed after the timing
+    (module docstring: a reused file's pages would be freed inside the next timed run)."""
+    out.unlink(missing_ok=True)
     settle()
     t0 = time.perf_counter()
     subprocess.run([str(exe), f"{duration:g}", str(out)], check=True, stdout=subprocess.DEVNULL)
-    return time.perf_counter() - t0
+    wall = time.perf_counter() - t0
+    out.unlink()
+    return wall
 
 
 def measure(repeats: int = 5) -> dict | None:
@@ -64,7 +75,7 @@ def measure(repeats: int = 5) -> dict | None:
         if exe is None:
             return None
         out = folder / "columns.bin"
-        _wall(exe, 1.0, out)   # page cache, the file's first blocks
+        _wall(exe, 1.0, out)   # the executable in the page cache
         walls: dict[float, list[float]] = {SHORT: [], LONG: []}
         for _ in range(repeats):   # interleaved, so a change of load hits both lengths alike
             for d in (SHORT, LONG):

@@ -48,3 +48,23 @@ def test_c_loop_tracks_the_pi_sine(tmp_path):
     assert d_true[w].max() > 10.0 and d_true[w].min() < 6.0
     assert 0.0 <= v.min() and v.max() <= 10.0          # the safety clamp holds
     assert 20.0 <= t_true.min() and t_true.max() < 120.0
+
+
+def test_each_timed_run_writes_a_new_file_and_removes_it_after_its_timing(tmp_path, monkeypatch):
+    """A run that overwrote the previous run's file freed its pages inside the timing: the 61 s
+    runs paid for the 601 s runs' files and the yardstick read 4960x instead of 4280x."""
+    out = tmp_path / "cols.bin"
+    out.write_bytes(b"x" * 4096)          # a previous run's file
+    seen = []
+
+    def fake_run(cmd, **kwargs):
+        seen.append(Path(cmd[2]).exists())  # at the start of the timed run
+        Path(cmd[2]).write_bytes(b"y" * 4096)
+        return subprocess.CompletedProcess(cmd, 0)
+
+    monkeypatch.setattr(c_loop.subprocess, "run", fake_run)
+    monkeypatch.setattr(c_loop, "settle", lambda: None)
+    for _ in range(2):
+        assert c_loop._wall(Path("pi_sine"), 61.0, out) >= 0.0
+        assert not out.exists()           # removed after the timing, before the next run
+    assert seen == [False, False]
