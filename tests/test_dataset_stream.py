@@ -337,3 +337,29 @@ def test_rows_that_never_reached_the_disk_are_not_in_the_metrics(tmp_path, monke
     assert rows == out.meta["n_samples"] < sum(n_part)   # the dropped part's rows are gone
     m = out.meta["metrics"]   # (the old close: 98 304 rows in all, whatever the dataset held)
     assert (m.get("whole_run") or {}).get("n_samples", 0) == rows
+
+
+def test_a_simulated_runs_meta_is_rewritten_at_most_once_per_flush_interval(tmp_path, monkeypatch):
+    """Parts completed every few milliseconds (here by rows) each rewrote meta.json, and
+    replacing it waited behind the dataset's own writeback: 8-28 ms of the writer thread each.
+    A simulated run's heartbeat now comes at most once per ``outputs.flush_interval_s``: its
+    meta.json is written at the start and at the close only, with every row counted."""
+    from smaexp.run import session
+    real_init, real_write = dataset.ParquetSink.__init__, store.write_meta
+
+    def small_parts(self, *a, **kw):
+        real_init(self, *a, **{**kw, "part_rows": 1000})
+
+    writes = []
+
+    def counted(run_dir, meta, **kw):
+        writes.append(meta["status"])
+        real_write(run_dir, meta, **kw)
+
+    monkeypatch.setattr(dataset.ParquetSink, "__init__", small_parts)
+    monkeypatch.setattr(session.store, "write_meta", counted)
+    out = execute(load_spec(THESIS / "sine_pi.yaml", ["duration=10", "outputs.executor=python",
+                                                      "outputs.flush_interval_s=60"]), tmp_path)
+    assert out.meta["status"] == "completed" and out.meta["n_samples"] == 10_000
+    assert writes == ["running", "completed"]   # (the old heartbeat: one more per part, ten)
+    assert json.loads((out.run_dir / "meta.json").read_text())["n_samples"] == 10_000

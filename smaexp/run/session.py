@@ -139,10 +139,20 @@ def _execute(loaded, data_root, rerun, on_block, built, flag: StopFlag, on_note=
     weights = (WeightsWriter(built.controller, run_dir, run_id, durable=pacer is not None)
                if has_artifacts(built.controller) else None)
 
+    last_beat = [time.monotonic()]
+
     def heartbeat(sink: store.ParquetSink) -> None:  # (in a worker thread when offloaded)
-        meta["heartbeat_unix"] = time.time()
-        meta["n_samples"] = sink.rows_written
-        store.write_meta(run_dir, meta, sync=sink.durable)
+        # a simulated or replayed run's meta.json at most once per flush interval: the compiled
+        # loop completes a part every few tens of milliseconds, and replacing meta.json waits
+        # behind the dataset's own writeback (ext4 flushes a file renamed over another): 8-28 ms
+        # of the writer thread each, measured, while the loop waited for it (a live rig's
+        # parts, one per flush interval, each get theirs)
+        now = time.monotonic()
+        if sink.durable or now - last_beat[0] >= spec.outputs.flush_interval_s:
+            last_beat[0] = now
+            meta["heartbeat_unix"] = time.time()
+            meta["n_samples"] = sink.rows_written
+            store.write_meta(run_dir, meta, sync=sink.durable)
         if weights is not None:  # the weight records collected since the last flush
             weights.flush()
 
