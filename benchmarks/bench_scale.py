@@ -112,15 +112,19 @@ def child_run(spec: Path, duration: float, data: Path, *sets: str,
     import c_loop
 
     c_loop.settle()  # the previous run's dirty pages written back before this one is timed
-    t0 = time.perf_counter()
-    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, env=_env(),
-                            stderr=None if check else subprocess.DEVNULL)
-    _, status, usage = os.wait4(proc.pid, 0)
-    wall = time.perf_counter() - t0
-    if os.waitstatus_to_exitcode(status) != 0:
-        if check:
-            raise SystemExit(f"{' '.join(cmd)} failed")
-        return wall, 0.0, 0.0, None
+    with tempfile.TemporaryFile() as out:  # (what it printed: a failed run says why on stdout)
+        t0 = time.perf_counter()
+        proc = subprocess.Popen(cmd, cwd=ROOT, stdout=out, env=_env(),
+                                stderr=subprocess.STDOUT if check else subprocess.DEVNULL)
+        _, status, usage = os.wait4(proc.pid, 0)
+        wall = time.perf_counter() - t0
+        code = os.waitstatus_to_exitcode(status)
+        if code != 0:
+            if check:
+                out.seek(0)
+                said = out.read().decode(errors="replace").strip().splitlines()[-5:]
+                raise SystemExit(f"{' '.join(cmd)} failed (exit {code})" + "".join(f"\n    {line}" for line in said))
+            return wall, 0.0, 0.0, None
     return wall, usage.ru_utime + usage.ru_stime, usage.ru_maxrss / 1024.0, _last_meta(data)
 
 

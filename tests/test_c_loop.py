@@ -68,3 +68,14 @@ def test_each_timed_run_writes_a_new_file_and_removes_it_after_its_timing(tmp_pa
         assert c_loop._wall(Path("pi_sine"), 61.0, out) >= 0.0
         assert not out.exists()           # removed after the timing, before the next run
     assert seen == [False, False]
+
+
+def test_a_failing_benchmark_child_says_why(tmp_path):
+    """bench_scale's children wrote to /dev/null: a run that failed (a full disk) printed only
+    "... failed"; now the end of what it printed comes with it."""
+    import bench_scale
+
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("name: bad\nduration: 10\nreference:\n  kind: sine\n  frequency_hz: -1\n")
+    with pytest.raises(SystemExit, match=r"failed \(exit 2\)\n    error: .*bad\.yaml:1: dt: required key is missing"):
+        bench_scale.child_run(bad, 1.0, tmp_path / "data")
