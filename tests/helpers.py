@@ -3,6 +3,7 @@ output, a free TCP port, a closed loop on the simulated wire, and waiting for a 
 
 from __future__ import annotations
 
+import json
 import socket
 import subprocess
 import time
@@ -53,15 +54,32 @@ def closed_loop(ctrl, reference, dt, seed, **wire):
     return out
 
 
+def record_times(run_dir: Path) -> list[float]:
+    """When each piece of a running (or killed) run's record reached the disk, in order: a
+    part file's mtime, or each row group a stream-only run's streamed part lists in its log
+    (``signals.parts/part-00000.stream.log``, :mod:`smaexp.store.salvage`)."""
+    times = []
+    for p in sorted(Path(run_dir).glob("signals.parts/part-*")):
+        if p.suffix in (".arrow", ".parquet"):
+            times.append(p.stat().st_mtime)
+        elif p.suffix == ".log":
+            for line in p.read_text().splitlines()[1:]:
+                try:
+                    times.append(json.loads(line)["unix"])
+                except (ValueError, KeyError):
+                    break  # (a line being written)
+    return sorted(times)
+
+
 def wait_for_parts(root: Path, proc: subprocess.Popen | None = None, parts: int = 1, *, runs: int = 1,
                    where: str = "runs/*", timeout: float = 60.0) -> list[Path]:
     """The run folders under ``root`` matching ``where`` once ``runs`` of them have ``parts``
-    part files (``signals.parts/part-*``) on disk; fails if ``proc`` ends first or
-    nothing is there within ``timeout`` s (a hang guard, not a timing claim)."""
+    pieces of their record on disk (part files, or a streamed part's row groups:
+    :func:`record_times`); fails if ``proc`` ends first or nothing is there within
+    ``timeout`` s (a hang guard, not a timing claim)."""
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
-        dirs = sorted(d for d in root.glob(where)
-                      if len(list(d.glob("signals.parts/part-*"))) >= parts)
+        dirs = sorted(d for d in root.glob(where) if len(record_times(d)) >= parts)
         if len(dirs) >= runs:
             return dirs
         if proc is not None and proc.poll() is not None:

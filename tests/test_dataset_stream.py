@@ -313,30 +313,36 @@ def test_a_part_that_cannot_be_written_loses_no_row_the_stream_has(tmp_path, mon
 
 
 def test_rows_that_never_reached_the_disk_are_not_in_the_metrics(tmp_path, monkeypatch):
-    """A full disk: the stream and then the part fail. The metrics describe the rows in the
-    dataset, not the copies the sink kept of every row it received (they said 98 s of a run
-    whose dataset held none)."""
-    from smaexp.store import parts
-    real_part = parts.PartWriter.write
-    n_part = []
+    """A full disk: the stream's third row group fails. The run fails; its record is the two
+    row groups on disk (the streamed part, readable as it is, merged by the close or the
+    repair), and
+    n_samples and the metrics describe those rows, not the copies the sink kept of every row
+    it received (the close once said 98 s of a run whose dataset held none)."""
+    real_groups = streamed.StreamedDataset._write_groups
+    n_groups = []
 
-    def stream_fails(self, table):
-        raise OSError(28, "No space left on device")
-
-    def part_fails_third(self, table):
-        n_part.append(table.num_rows)
-        if len(n_part) >= 3:
+    def third_fails(self, table):
+        n_groups.append(table.num_rows)
+        if len(n_groups) >= 3:
             raise OSError(28, "No space left on device")
-        return real_part(self, table)
+        return real_groups(self, table)
 
-    monkeypatch.setattr(streamed.StreamedDataset, "_write", stream_fails)
-    monkeypatch.setattr(parts.PartWriter, "write", part_fails_third)
-    out = execute(load_spec(THESIS / "sine_pi.yaml", ["duration=200", "outputs.executor=compiled"]), tmp_path)
+    monkeypatch.setattr(streamed.StreamedDataset, "_write_groups", third_fails)
+    out = execute(load_spec(THESIS / "sine_pi.yaml", ["duration=200", "outputs.executor=compiled",
+                                                      "outputs.flush_interval_s=60"]), tmp_path)  # (no short group)
     assert out.meta["status"] == "failed" and "No space left" in out.meta["reason"]
-    rows = store.signals_rows(out.run_dir)   # 0, or a part completed by time (1 s) before
-    assert rows == out.meta["n_samples"] < sum(n_part)   # the dropped part's rows are gone
-    m = out.meta["metrics"]   # (the old close: 98 304 rows in all, whatever the dataset held)
-    assert (m.get("whole_run") or {}).get("n_samples", 0) == rows
+    rows = store.signals_rows(out.run_dir)
+    assert rows == out.meta["n_samples"] == 2 * dataset.ROW_GROUP_ROWS < 200_000
+    t = np.concatenate([b["t"] for b in dataset.iter_signals(out.run_dir, ["t"])])
+    assert np.array_equal(t, np.arange(rows) * 1e-3)   # the first rows, every one, in order
+    monkeypatch.undo()
+    # the loop saw the failure (its close merged the record) or its writer did after the last
+    # block (the record is left in the parts' folder for the repair): either way those rows
+    meta = repair(out.run_dir) if (out.run_dir / store.PARTS).exists() else out.meta
+    assert meta["status"] == "failed" and meta["n_samples"] == rows
+    assert pq.ParquetFile(out.run_dir / store.SIGNALS).metadata.num_rows == rows
+    assert not (out.run_dir / store.PARTS).exists()
+    assert meta["metrics"]["whole_run"]["n_samples"] == rows
 
 
 def test_a_simulated_runs_meta_is_rewritten_at_most_once_per_flush_interval(tmp_path, monkeypatch):

@@ -12,7 +12,7 @@ import pytest
 
 from smaexp.store import catalog as store
 from tests.conftest import REPO, SMALL_SPEC
-from tests.helpers import wait_for_parts
+from tests.helpers import record_times, wait_for_parts
 
 FLUSH_S = 0.5
 PACE = 20.0  # simulated seconds per wall second: a 300 s spec takes 15 s unless stopped
@@ -70,13 +70,14 @@ def test_sigkill_leaves_readable_parts_and_incomplete_listing(tmp_path, data_roo
     df = store.load_signals(run_dir)  # every part is a complete file
     assert len(df) > 0
     assert np.allclose(np.diff(df["t"].to_numpy()), 0.001)
-    # parts are written every flush interval of wall time while the run goes on, so the kill
-    # loses at most about one interval: the bound is the interval plus the slowest interval
-    # between two parts measured on this machine in this run (a loaded machine only widens
-    # both), so a writer that stopped flushing after its first parts fails it
-    parts = sorted((run_dir / "signals.parts").glob("part-*"))
-    assert len(parts) >= 3
-    writes = sorted(p.stat().st_mtime for p in parts)
+    # the record (a simulation's: the streamed dataset's row groups, listed in its log) is
+    # written every flush interval of wall time while the run goes on, so the kill loses at
+    # most about one interval: the bound is the interval plus the slowest interval between two
+    # pieces measured on this machine in this run (a loaded machine only widens both), so a
+    # writer that stopped flushing after its first pieces fails it
+    writes = record_times(run_dir)
+    assert len(writes) >= 3
+    assert sorted(p.suffix for p in (run_dir / "signals.parts").iterdir()) == [".log", ".stream"]
     slowest = max(np.diff(writes))
     assert killed_after - writes[-1] <= FLUSH_S + slowest + 0.25
     # repair: the parts merge into signals.parquet with the same rows; the run is closed as

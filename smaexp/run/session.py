@@ -162,10 +162,11 @@ def _execute(loaded, data_root, rerun, on_block, built, flag: StopFlag, on_note=
         if on_block is not None:
             on_block(k, n)
 
-    # a live rig's rows cannot be made again: every part is fsynced (a simulation's or a
-    # replay's are made again from the spec, bit for bit)
+    # a live rig's rows cannot be made again: every part is fsynced, and the dataset streamed
+    # beside them; a simulation's or a replay's are made again from the spec, bit for bit:
+    # written once, into the streamed dataset, whose row groups are its record (store.salvage)
     parquet = store.ParquetSink(run_dir, flush_interval_s=spec.outputs.flush_interval_s, on_flush=heartbeat,
-                                durable=pacer is not None, keep=metric_columns(meta),
+                                durable=pacer is not None, stream_only=pacer is None, keep=metric_columns(meta),
                                 keep_bytes=KEPT_BYTES, background_cleanup=True)
     parquet.open(run_id, built.channels, meta)
     if meta.get("supply_v") is not None:

@@ -2,12 +2,14 @@
 
 Layout of one run (``<data>/runs/<run_id>/``)::
 
-    signals.parquet     the dataset (written as the run goes under a hidden temporary name,
-                        .signals.parquet.stream.tmp, and renamed when the run closes)
-    signals.parts/      part-NNNNN.arrow, each a complete Arrow IPC file (.parquet from earlier
-                        versions, read too), written while the run
-                        goes (at least once a second of wall time): the record of a run that
-                        dies; removed once signals.parquet is in place
+    signals.parquet     the dataset (a simulated or replayed run's written as the run goes as
+                        signals.parts/part-00000.stream, a live rig's under a hidden temporary
+                        name, .signals.parquet.stream.tmp; renamed when the run closes)
+    signals.parts/      the record of a run that dies, written at least once a second of wall
+                        time: a simulated or replayed run's streamed dataset and its log (its
+                        complete row groups read without the footer, store.salvage); a live
+                        rig's part-NNNNN.arrow, each a complete Arrow IPC file (.parquet from
+                        earlier versions, read too); removed once signals.parquet is in place
     spec.yaml           the resolved spec
     meta.json           identity, status, provenance, timing, metrics (atomic rewrites)
     models/             model files a run produced

@@ -2,12 +2,15 @@
 parts into ``signals.parquet``, and reading it back (whole, or a row group at a time).
 
 Why parts: a Parquet file is readable only once its footer is written at close. A run that is
-killed (SIGKILL, a crash, a power cut) must keep what it had, so rows go into small complete
-part files (``signals.parts/part-NNNNN.arrow``: Arrow IPC files, uncompressed, as cheap to
-write as a copy of the rows: a third of an uncompressed Parquet part's cost, which was the
-writer thread's largest item; ``part-NNNNN.parquet`` from earlier versions are read as well);
-the readers here read the dataset or its parts. The same
-rows are streamed into the dataset itself as the run goes
+killed (SIGKILL, a crash, a power cut) must keep what it had. A simulated or replayed run (its
+rows made again, bit for bit, from its spec) writes them once, into the dataset streamed as
+the run goes, whose complete row groups are read back without the footer through the log
+beside it (``signals.parts/part-00000.stream``: :mod:`smaexp.store.salvage`; the second copy
+was a quarter to a third of a 601 s simulated run's end-to-end time). A live rig's rows go,
+besides, into small complete part files (``signals.parts/part-NNNNN.arrow``: Arrow IPC files,
+uncompressed, as cheap to write as a copy of the rows: a third of an uncompressed Parquet
+part's cost; ``part-NNNNN.parquet`` from earlier versions are read as well); the readers here
+read the dataset or its parts. The same rows are streamed into the dataset itself as the run goes
 (:class:`~smaexp.store.streamed.StreamedDataset`: row groups into a hidden temporary file that
 the close completes and renames), so a run that closes has nothing to merge; :func:`compact`
 turns parts into ``signals.parquet`` where the stream cannot (a stream that failed,
@@ -32,7 +35,8 @@ import pyarrow.parquet as pq
 from ..errors import DataFileError
 from ..protocols import Channel
 from ..fileio import atomic_write
-from .parts import PartWriter, is_parquet, part_files, part_name, pieces, read_part, rows_of, schema_of, write_part  # noqa: F401,E501
+from .parts import PART_SUFFIX, PartWriter, is_parquet, part_files, part_name, pieces, read_part, rows_of, schema_of, write_part  # noqa: F401,E501
+from .salvage import STREAM_SUFFIX
 from .streamed import GuardedStream, RowGroups, StreamedDataset, writer_options
 
 SIGNALS = "signals.parquet"
@@ -95,7 +99,9 @@ class ParquetSink:
     streamed dataset's: the parts still hold every row, so a failing stream is dropped and the
     close merges the parts).
 
-    Rows arrive in blocks and go two ways:
+    Rows arrive in blocks and go two ways (``stream_only``: the second alone, its row groups
+    the record, written at least once per ``flush_interval_s``: a simulated or replayed run's,
+    whose rows are made again from its spec; not with ``durable``):
 
     - **parts** (the run's record if it dies): each block goes at once into the part being
       written (a hidden temporary file), completed and renamed into place once it holds
@@ -116,7 +122,13 @@ class ParquetSink:
 
     def __init__(self, run_dir: Path, *, flush_interval_s: float = 1.0, part_rows: int = 200_000,
                  on_flush=None, durable: bool = True, keep: Sequence[str] = (),
-                 keep_bytes: int = 32 * 2**20, background_cleanup: bool = False):
+                 keep_bytes: int = 32 * 2**20, background_cleanup: bool = False,
+                 stream_only: bool = False):
+        if stream_only and durable:
+            raise ValueError("a durable sink writes parts: stream_only is for rows that can be made again")
+        #: the rows written once, into the stream (the parts' folder holds it and its log), not
+        #: also into Arrow parts (class docstring)
+        self.stream_only = stream_only
         self.run_dir = Path(run_dir)
         self.flush_interval_s = flush_interval_s
         self.part_rows = part_rows
@@ -139,9 +151,10 @@ class ParquetSink:
         self._buffered = 0  # rows received and not in a complete part
         self._n_parts = 0
         self._last_flush = time.perf_counter()
+        path = self.run_dir / PARTS / f"{part_name(0)[:-len(PART_SUFFIX)]}{STREAM_SUFFIX}" if self.stream_only else None
         self._stream = GuardedStream(stream=StreamedDataset(
             self.run_dir, self.schema, sync=True, name=SIGNALS, row_group_rows=ROW_GROUP_ROWS,
-            write_options=WRITE_OPTIONS))
+            write_options=WRITE_OPTIONS, path=path, log=self.stream_only), strict=self.stream_only)
         keep = [n for n in self._keep if n in self.names]
         self._kept: dict[str, list[np.ndarray]] | None = {n: [] for n in keep} if keep else None
         self._kept_bytes = 0
@@ -154,11 +167,20 @@ class ParquetSink:
         self._stream.add(table)  # first: a part that fails leaves its rows in the stream
         if self._kept is not None:
             self._keep_columns(dict(zip(self.names, arrays)))
-        if table.num_rows:
+        if self.stream_only:
+            self._counted()
+        elif table.num_rows:
             self._write_part(table)
         if (self._part is not None and self._part.rows >= self.part_rows
                 or time.perf_counter() - self._last_flush >= self.flush_interval_s):
             self.flush()
+
+    def _counted(self) -> None:
+        """A stream-only sink's counts: written = in complete row groups (the record)."""
+        stream = self._stream.stream
+        if stream is not None:
+            self.rows_written = stream.rows
+            self._buffered = stream.received - stream.rows
 
     def _write_part(self, table: pa.Table) -> None:
         """The block into the part being written (a new one if none is), at once: the sink holds
@@ -198,6 +220,13 @@ class ParquetSink:
         return {n: (np.concatenate(p) if p else np.empty(0)) for n, p in self._kept.items()}
 
     def flush(self) -> None:
+        if self.stream_only:  # the rows gathered so far into a row group of their own
+            self._stream.flush_pending()
+            self._counted()
+            self._last_flush = time.perf_counter()
+            if self.on_flush is not None:
+                self.on_flush(self)
+            return
         part, self._part = self._part, None
         if part is not None:
             rows = part.close()  # (on an error it removes its temporary file)
@@ -214,6 +243,12 @@ class ParquetSink:
         failed, or the run's parts were written by another sink) the parts are merged."""
         md = {"smaexp.status": status, **self.extra_metadata}
         stream = self._stream.take()
+        if self.stream_only and stream is not None:
+            if not stream.broken:
+                return self._close_stream(stream, md)
+            stream.abandon()  # a write failed: its complete row groups are merged below
+            self._counted_from(stream)
+            stream = None
         if stream is not None:
             if stream.received and stream.received == self.rows_written + self._buffered:
                 try:
@@ -243,6 +278,22 @@ class ParquetSink:
         atomic_write(target, lambda tmp: pq.write_table(table, tmp))
         return 0
 
+    def _close_stream(self, stream: StreamedDataset, md: Mapping[str, str]) -> int:
+        """A stream-only sink's close: the stream completed into ``signals.parquet``. If that
+        fails the stream stays in the parts' folder as the record (its complete row groups)."""
+        try:
+            rows = stream.finish(self.run_dir / SIGNALS, md)
+        except BaseException:
+            stream.abandon()
+            self._counted_from(stream)
+            raise
+        self.rows_written, self._buffered = rows, 0
+        self._remove_parts()
+        return rows
+
+    def _counted_from(self, stream: StreamedDataset) -> None:
+        self.rows_written, self._buffered = stream.rows, stream.received - stream.rows
+
     def _remove_parts(self) -> None:
         """Remove the parts (the dataset holds their rows); with ``background_cleanup`` in a
         thread (deleting a few hundred MB of files takes tens of milliseconds the close can
@@ -269,7 +320,14 @@ class ParquetSink:
             cleanup.join()
 
     def discard_stream(self) -> None:
-        """Drop the streamed file (the run ends without a close: its parts are the record)."""
+        """Drop the streamed file (the run ends without a close: its parts are the record); a
+        stream-only sink's stream is the record: it is left as it is, without its footer."""
+        if self.stream_only:
+            stream = self._stream.take()
+            if stream is not None:
+                stream.abandon()
+                self._counted_from(stream)
+            return
         self._stream.discard()
 
 
@@ -294,7 +352,8 @@ def compact(run_dir: Path, metadata: Mapping[str, str] | None = None, *,
     and return the number of rows written (None if there were no parts).
 
     The merge streams: one part at a time goes into a ``pq.ParquetWriter`` writing row groups
-    of ``row_group_rows`` rows (the last one shorter), so memory holds at most one part and one
+    of ``row_group_rows`` rows (the last one shorter), so memory holds at most one piece of a part (a
+    record batch, a row group) and one
     row group whatever the run's length. The file is written under a temporary name and renamed
     into place only once complete; the parts are removed only after that, so an interrupted
     merge leaves the parts as they were and no ``target`` that looks complete. The schema (and
@@ -328,8 +387,9 @@ def compact(run_dir: Path, metadata: Mapping[str, str] | None = None, *,
                 rows += table.num_rows
 
         try:
-            for part in parts:  # one part at a time: memory holds a part and a row group
-                put(groups.add(read_part(part)))
+            for part in parts:  # a piece at a time: memory holds one and a row group (a
+                for piece in pieces(part):  # stream-only run's one part may be the whole run)
+                    put(groups.add(piece))
             put(groups.rest())
             if writer is None:  # parts without a row
                 writer = pq.ParquetWriter(tmp, schema, **WRITE_OPTIONS)

@@ -1,5 +1,7 @@
 """The part files of a run's dataset (and of its weights): the record of a run that dies, written
-as the run goes and merged or removed at its close (:mod:`smaexp.store.dataset`).
+as the run goes and merged or removed at its close (:mod:`smaexp.store.dataset`). A simulated or
+replayed run's one part is its streamed dataset (``part-00000.stream``, read by
+:mod:`smaexp.store.salvage`); a live rig's are Arrow IPC files.
 
 A part is an Arrow IPC file (``part-NNNNN.arrow``, uncompressed): writing it is about a copy of
 its rows (measured: 25 ms for 601 000 rows of the PI sine's 12 columns, against 70 ms for an
@@ -17,11 +19,13 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from ..fileio import StagedFile
+from . import salvage
 
 #: a part file's name: ``part-NNNNN`` and this (Arrow IPC file format, uncompressed)
 PART_SUFFIX = ".arrow"
-#: the parts' suffixes that are read (the Parquet parts of runs killed under earlier versions)
-_PART_SUFFIXES = (PART_SUFFIX, ".parquet")
+#: the parts' suffixes that are read (the Parquet parts of runs killed under earlier versions,
+#: and a stream-only run's streamed part, read by :mod:`smaexp.store.salvage`)
+_PART_SUFFIXES = (PART_SUFFIX, ".parquet", salvage.STREAM_SUFFIX)
 
 
 def part_name(i: int) -> str:
@@ -94,11 +98,15 @@ class PartWriter:
 
 
 def is_parquet(path: Path) -> bool:
-    return path.suffix != PART_SUFFIX
+    """A complete Parquet file (a dataset, or a part of an earlier version's), not an Arrow
+    part nor a streamed one."""
+    return Path(path).suffix not in (PART_SUFFIX, salvage.STREAM_SUFFIX)
 
 
 def read_part(path: Path, columns: Sequence[str] | None = None) -> pa.Table:
     """A part file (or a dataset file) as a table, ``columns`` only if given."""
+    if salvage.is_stream(path):
+        return salvage.read(path, columns)
     if is_parquet(path):
         return pq.ParquetFile(path).read(columns=list(columns) if columns else None)  # (read_table imports pandas)
     with pa.OSFile(str(path), "rb") as src:  # (read into memory: the table outlives the file)
@@ -107,6 +115,8 @@ def read_part(path: Path, columns: Sequence[str] | None = None) -> pa.Table:
 
 
 def schema_of(path: Path) -> pa.Schema:
+    if salvage.is_stream(path):
+        return salvage.streamed_schema(path)
     if is_parquet(path):
         return pq.read_schema(path)
     with pa.OSFile(str(path), "rb") as src:
@@ -114,6 +124,8 @@ def schema_of(path: Path) -> pa.Schema:
 
 
 def rows_of(path: Path) -> int:
+    if salvage.is_stream(path):
+        return salvage.streamed_rows(path)
     if is_parquet(path):
         return pq.ParquetFile(path).metadata.num_rows
     with pa.memory_map(str(path), "r") as src:  # (mapped: the batches' bodies are not read)
@@ -124,6 +136,9 @@ def rows_of(path: Path) -> int:
 def pieces(path: Path, columns: Sequence[str] | None = None):
     """The file's tables in order, one row group (a Parquet file) or one record batch (a part)
     at a time."""
+    if salvage.is_stream(path):
+        yield from salvage.pieces(path, columns)
+        return
     if is_parquet(path):
         f = pq.ParquetFile(path)
         for g in range(f.metadata.num_row_groups):

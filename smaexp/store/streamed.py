@@ -13,6 +13,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from ..fileio import _MODE, fsync_dir
+from .salvage import StreamLog, log_path
 
 
 class RowGroups:
@@ -89,8 +90,13 @@ class StreamedDataset:
     SUFFIX = ".stream.tmp"
 
     def __init__(self, run_dir: Path, schema: pa.Schema, *, sync: bool, name: str = "signals.parquet",
-                 row_group_rows: int = 65536, write_options: Mapping[str, object] | None = None):
-        self.path = Path(run_dir) / f".{name}{self.SUFFIX}"
+                 row_group_rows: int = 65536, write_options: Mapping[str, object] | None = None,
+                 path: Path | None = None, log: bool = False):
+        self.path = Path(path) if path is not None else Path(run_dir) / f".{name}{self.SUFFIX}"
+        #: with ``log``, the row groups are listed beside the file as they are written, so that
+        #: a killed process's row groups can be read without the footer (:mod:`smaexp.store.salvage`)
+        self._log: StreamLog | None = None
+        self._logged = log
         self.row_group_rows = row_group_rows
         self.schema = schema
         self.rows = 0       # written into row groups
@@ -101,14 +107,22 @@ class StreamedDataset:
         self._writer: pq.ParquetWriter | None = None  # made with the first row group
         self._fd = -1
         self._syncer: _Syncer | None = None
+        #: a write failed (a full disk): nothing more is written, the file is not finished
+        self.broken = False
 
     def _open(self, first: pa.Table) -> pq.ParquetWriter:
         # the Arrow schema (field units, the run's metadata) is stored at the end, with the
         # status only known then (pyarrow restores it from the footer's ARROW:schema key)
-        self._writer = pq.ParquetWriter(self.path, self.schema, store_schema=False,
-                                        **writer_options(first, self._options))
+        options = writer_options(first, self._options)
+        self._writer = pq.ParquetWriter(self.path, self.schema, store_schema=False, **options)
         self._fd = os.open(self.path, os.O_RDONLY)
         self._syncer = _Syncer(self._fd) if self._sync else None
+        if self._logged:
+            codecs = options["compression"]
+            if isinstance(codecs, str):
+                codecs = {n: codecs for n in self.schema.names}
+            self._log = StreamLog(self.path)
+            self._log.header(self.schema, {n: str(c).lower() for n, c in codecs.items()})
         return self._writer
 
     def add(self, table: pa.Table) -> None:
@@ -118,11 +132,53 @@ class StreamedDataset:
             self._write(whole)
 
     def _write(self, table: pa.Table) -> None:
+        if self.broken:
+            raise OSError("the dataset's stream failed earlier in this run")
+        try:
+            self._write_groups(table)
+        except BaseException:
+            self.broken = True  # (its writer is left as it is: a footer now could describe it wrongly)
+            raise
+
+    def _write_groups(self, table: pa.Table) -> None:
         writer = self._writer or self._open(table)
-        writer.write_table(table, row_group_size=self.row_group_rows)
-        self.rows += table.num_rows
+        if self._log is None:
+            writer.write_table(table, row_group_size=self.row_group_rows)
+            self.rows += table.num_rows
+        else:  # one row group at a time, each listed (and counted) once it is in the file
+            for k in range(0, table.num_rows, self.row_group_rows):
+                group = table.slice(k, self.row_group_rows)
+                writer.write_table(group, row_group_size=self.row_group_rows)
+                self._log.group(group.num_rows, os.fstat(self._fd).st_size)
+                self.rows += group.num_rows
         if self._syncer is not None:
             self._syncer.poke()
+
+    def flush_pending(self) -> None:
+        """The rows gathered towards the next row group written now, as a shorter one (a
+        logged stream's record at least once per flush interval, however slow the run)."""
+        if self.broken:
+            return
+        rest = self._groups.rest()
+        if rest is not None:
+            self._write(rest)
+
+    def abandon(self) -> None:
+        """Let the file go as it is (a logged stream: its row groups are the run's record,
+        :mod:`smaexp.store.salvage` reads them): no footer, nothing removed."""
+        writer, self._writer = self._writer, None
+        if writer is not None:  # not closed here (a footer after a failed write could describe it
+            writer.is_open = False  # wrongly; pyarrow's own close at its collection swallows errors)
+        self._stop_syncer()
+        try:
+            self._close_fd()
+        except OSError:
+            pass
+        if self._log is not None:
+            try:
+                self._log.close()
+            except OSError:
+                pass
 
     def finish(self, target: Path, metadata: Mapping[str, str]) -> int:
         rest = self._groups.rest()
@@ -147,6 +203,9 @@ class StreamedDataset:
         os.chmod(self.path, _MODE)
         os.replace(self.path, target)
         fsync_dir(target.parent)
+        if self._log is not None:  # (the file is in place: its log says nothing more)
+            self._log.close()
+            log_path(self.path).unlink(missing_ok=True)
         return self.rows
 
     def _close_fd(self) -> None:
@@ -174,6 +233,12 @@ class StreamedDataset:
             os.unlink(self.path)
         except FileNotFoundError:
             pass
+        if self._log is not None:
+            try:
+                self._log.close()
+            except OSError:
+                pass
+        log_path(self.path).unlink(missing_ok=True)
 
 
 class GuardedStream:
@@ -183,10 +248,12 @@ class GuardedStream:
     row: the close merges them instead). ``make(table)`` makes it from the first table if it
     was not given made (``stream``)."""
 
-    def __init__(self, make=None, stream: StreamedDataset | None = None):
+    def __init__(self, make=None, stream: StreamedDataset | None = None, strict: bool = False):
         self._make = make
         self.stream = stream
         self.failed = False
+        #: the stream is the only record (no parts beside it): its errors are the caller's
+        self.strict = strict
         self._lock = threading.Lock()
 
     def add(self, table: pa.Table) -> None:
@@ -200,7 +267,15 @@ class GuardedStream:
                     self.stream = self._make(table)
                 self.stream.add(table)
             except Exception:  # noqa: BLE001 - the parts hold every row: the close merges them
+                if self.strict:
+                    raise
                 self._drop()
+
+    def flush_pending(self) -> None:
+        """The stream's gathered rows into a row group now (see :meth:`StreamedDataset.flush_pending`)."""
+        with self._lock:
+            if self.stream is not None and not self.failed:
+                self.stream.flush_pending()
 
     def _drop(self) -> None:
         stream, self.stream, self.failed = self.stream, None, True
