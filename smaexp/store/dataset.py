@@ -179,8 +179,7 @@ class ParquetSink:
         """A stream-only sink's counts: written = in complete row groups (the record)."""
         stream = self._stream.stream
         if stream is not None:
-            self.rows_written = stream.rows
-            self._buffered = stream.received - stream.rows
+            self._counted_from(stream)
 
     def _write_part(self, table: pa.Table) -> None:
         """The block into the part being written (a new one if none is), at once: the sink holds

@@ -51,19 +51,16 @@ def is_stream(path: Path) -> bool:
 
 class StreamLog:
     """The writer's side of the log: :meth:`header` once the file's first bytes are written,
-    :meth:`group` after each row group (each line handed to the OS at once; fsynced only
-    with ``sync``)."""
+    :meth:`group` after each row group (each line handed to the OS at once, not fsynced: the
+    rows of a run that writes its record only here are made again from its spec)."""
 
-    def __init__(self, path: Path, *, sync: bool = False):
+    def __init__(self, path: Path):
         self.path = log_path(path)
-        self.sync = sync
         self._f = open(self.path, "w", encoding="utf-8")
 
     def _line(self, record: dict) -> None:
         self._f.write(json.dumps(record) + "\n")
         self._f.flush()
-        if self.sync:
-            os.fsync(self._f.fileno())
 
     def header(self, schema: pa.Schema, codecs: dict[str, str]) -> None:
         self._line({"format": FORMAT, "schema": base64.b64encode(schema.serialize().to_pybytes()).decode(),
