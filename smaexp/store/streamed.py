@@ -169,6 +169,10 @@ class StreamedDataset:
         writer, self._writer = self._writer, None
         if writer is not None:  # not closed here (a footer after a failed write could describe it
             writer.is_open = False  # wrongly; pyarrow's own close at its collection swallows errors)
+        self._let_go()
+
+    def _let_go(self) -> None:
+        """The syncer stopped, the file's descriptor and the log closed (errors ignored)."""
         self._stop_syncer()
         try:
             self._close_fd()
@@ -224,21 +228,9 @@ class StreamedDataset:
                 self._writer.close()
         except Exception:  # noqa: BLE001 - it is being thrown away
             pass
-        self._stop_syncer()
-        try:
-            self._close_fd()
-        except OSError:
-            pass
-        try:
-            os.unlink(self.path)
-        except FileNotFoundError:
-            pass
-        if self._log is not None:
-            try:
-                self._log.close()
-            except OSError:
-                pass
-        log_path(self.path).unlink(missing_ok=True)
+        self._let_go()
+        for path in (self.path, log_path(self.path)):
+            path.unlink(missing_ok=True)
 
 
 class GuardedStream:
