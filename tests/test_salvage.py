@@ -172,3 +172,17 @@ def test_a_stream_only_sinks_close_renames_the_stream_into_place(tmp_path):
     assert table.num_rows == 100_000 and table.schema.metadata[b"smaexp.status"] == b"completed"
     assert [table.schema.field(n).metadata[b"unit"] for n in ("t", "x")] == [b"s", b"mm"]
     assert table["flag"].to_pylist()[:4] == [False, True, False, True]
+
+
+@pytest.mark.parametrize("log", [None, "", '{"format": "smaexp-str'])
+def test_a_stream_killed_before_its_logs_header_is_no_part(tmp_path, log):
+    """Killed between the file's first bytes and its log's header (or inside the header): no
+    row of it is readable, so it is no part: the run reads as having none, the merge skips it."""
+    parts_dir = tmp_path / dataset.PARTS
+    parts_dir.mkdir()
+    (parts_dir / "part-00000.stream").write_bytes(b"PAR1" + b"\0" * 100)
+    if log is not None:
+        (parts_dir / "part-00000.stream.log").write_text(log)
+    assert parts.part_files(parts_dir) == []
+    assert dataset.signals_rows(tmp_path) == 0 and not dataset.has_dataset(tmp_path)
+    assert dataset.compact(tmp_path) is None and not parts_dir.exists()

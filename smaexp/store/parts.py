@@ -37,7 +37,8 @@ def part_files(parts_dir: Path) -> list[Path]:
     parts_dir = Path(parts_dir)
     if not parts_dir.is_dir():
         return []
-    return sorted((p for p in parts_dir.glob("part-*") if p.suffix in _PART_SUFFIXES), key=lambda p: p.name)
+    return sorted((p for p in parts_dir.glob("part-*") if p.suffix in _PART_SUFFIXES
+                   and (not salvage.is_stream(p) or salvage.has_record(p))), key=lambda p: p.name)
 
 
 def write_part(path: Path, table: pa.Table, *, sync: bool) -> None:

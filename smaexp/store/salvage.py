@@ -92,6 +92,16 @@ def _read_log(path: Path) -> tuple[pa.Schema, dict[str, str], list[tuple[int, in
     return schema, dict(head["codecs"]), groups
 
 
+def has_record(path: Path) -> bool:
+    """Whether the stream's log has its header (a process killed before it, or while writing
+    it, left no row of the stream readable: nothing to read, nothing to merge)."""
+    try:
+        _read_log(path)
+    except (OSError, ValueError, KeyError, TypeError):
+        return False
+    return True
+
+
 def streamed_schema(path: Path) -> pa.Schema:
     return _read_log(path)[0]
 
