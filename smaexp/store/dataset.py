@@ -35,8 +35,7 @@ import pyarrow.parquet as pq
 
 from ..protocols import Channel
 from ..fileio import atomic_write
-from .parts import PART_SUFFIX, PartWriter, is_parquet, part_files, part_name, pieces, read_part, rows_of, schema_of, write_part  # noqa: F401,E501
-from .salvage import STREAM_SUFFIX
+from .parts import PartWriter, is_parquet, part_files, part_name, pieces, read_part, rows_of, schema_of, stream_part_name, write_part  # noqa: F401,E501
 from .reading import (PARTS, ROW_GROUP_ROWS, SIGNALS, channel_units, float_values, has_dataset,  # noqa: F401
                       iter_signals, last_value, load_signals, read_signals_table, signals_rows,
                       signals_schema)
@@ -77,8 +76,9 @@ def bool_array(a: np.ndarray) -> pa.Array:
 
 class ParquetSink:
     """The data-saving sink. Its errors are never swallowed: they stop the run (but for the
-    streamed dataset's: the parts still hold every row, so a failing stream is dropped and the
-    close merges the parts).
+    streamed dataset's beside parts: the parts still hold every row, so a failing stream is
+    dropped and the close merges the parts; a stream-only sink's stream is the record, and its
+    errors stop the run).
 
     Rows arrive in blocks and go two ways (``stream_only``: the second alone, its row groups
     the record, written at least once per ``flush_interval_s``: a simulated or replayed run's,
@@ -132,7 +132,7 @@ class ParquetSink:
         self._buffered = 0  # rows received and not in a complete part
         self._n_parts = 0
         self._last_flush = time.perf_counter()
-        path = self.run_dir / PARTS / f"{part_name(0)[:-len(PART_SUFFIX)]}{STREAM_SUFFIX}" if self.stream_only else None
+        path = self.run_dir / PARTS / stream_part_name(0) if self.stream_only else None
         self._stream = GuardedStream(stream=StreamedDataset(
             self.run_dir, self.schema, sync=True, name=SIGNALS, row_group_rows=ROW_GROUP_ROWS,
             write_options=WRITE_OPTIONS, path=path, log=self.stream_only), strict=self.stream_only)
@@ -226,8 +226,7 @@ class ParquetSink:
         if self.stream_only and stream is not None:
             if not stream.broken:
                 return self._close_stream(stream, md)
-            stream.abandon()  # a write failed: its complete row groups are merged below
-            self._counted_from(stream)
+            self._abandon(stream)  # a write failed: its complete row groups are merged below
             stream = None
         if stream is not None:
             if stream.received and stream.received == self.rows_written + self._buffered:
@@ -264,8 +263,7 @@ class ParquetSink:
         try:
             rows = stream.finish(self.run_dir / SIGNALS, md)
         except BaseException:
-            stream.abandon()
-            self._counted_from(stream)
+            self._abandon(stream)
             raise
         self.rows_written, self._buffered = rows, 0
         self._remove_parts()
@@ -273,6 +271,11 @@ class ParquetSink:
 
     def _counted_from(self, stream: StreamedDataset) -> None:
         self.rows_written, self._buffered = stream.rows, stream.received - stream.rows
+
+    def _abandon(self, stream: StreamedDataset) -> None:
+        """A stream-only sink's stream left as the record (no footer), its rows counted."""
+        stream.abandon()
+        self._counted_from(stream)
 
     def _remove_parts(self) -> None:
         """Remove the parts (the dataset holds their rows); with ``background_cleanup`` in a
@@ -305,8 +308,7 @@ class ParquetSink:
         if self.stream_only:
             stream = self._stream.take()
             if stream is not None:
-                stream.abandon()
-                self._counted_from(stream)
+                self._abandon(stream)
             return
         self._stream.discard()
 

@@ -32,6 +32,11 @@ def part_name(i: int) -> str:
     return f"part-{i:05d}{PART_SUFFIX}"
 
 
+def stream_part_name(i: int) -> str:
+    """A stream-only run's streamed part (:mod:`smaexp.store.salvage`)."""
+    return f"part-{i:05d}{salvage.STREAM_SUFFIX}"
+
+
 def part_files(parts_dir: Path) -> list[Path]:
     """The part files of ``parts_dir`` in the order written ([] if there is no such folder)."""
     parts_dir = Path(parts_dir)
