@@ -186,3 +186,22 @@ def test_a_stream_killed_before_its_logs_header_is_no_part(tmp_path, log):
     assert parts.part_files(parts_dir) == []
     assert dataset.signals_rows(tmp_path) == 0 and not dataset.has_dataset(tmp_path)
     assert dataset.compact(tmp_path) is None and not parts_dir.exists()
+
+
+@pytest.mark.parametrize("damage", ["page body", "nested structs"])
+def test_a_damaged_row_group_ends_the_record_before_it_without_an_error(tmp_path, damage):
+    """A compressed page whose bytes the codec cannot read, or bytes that nest structs without
+    end where a page header should be: the row groups before it are the record."""
+    tables = _tables(np.random.default_rng(4), [3000])
+    _stream(tmp_path, tables, 1000, "snappy")
+    path = tmp_path / "part-00000.stream"
+    ends = [json.loads(line)["end"] for line in salvage.log_path(path).read_text().splitlines()[1:]]
+    raw = bytearray(path.read_bytes())
+    if damage == "page body":  # the second row group's first page's body, past its header
+        raw[ends[0] + 40:ends[0] + 200] = b"\xff" * 160
+    else:
+        raw[ends[0]:ends[1]] = b"\x1c" * (ends[1] - ends[0])
+    path.write_bytes(bytes(raw))
+    got = salvage.read(path)
+    assert _same(got, pa.concat_tables(tables).slice(0, 1000))
+    assert salvage.streamed_rows(path) == 1000  # the count is what a reader gets

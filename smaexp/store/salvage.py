@@ -39,6 +39,7 @@ FORMAT = "smaexp-stream-1"
 _MAGIC = b"PAR1"
 # Parquet page types and the PLAIN encoding (parquet.thrift)
 _DATA_PAGE, _DATA_PAGE_V2, _PLAIN = 0, 3, 0
+_MAX_DEPTH = 8
 
 
 def log_path(path: Path) -> Path:
@@ -107,9 +108,11 @@ def streamed_schema(path: Path) -> pa.Schema:
 
 
 def streamed_rows(path: Path) -> int:
-    """The rows of the stream's complete row groups, those :func:`pieces` gives (their pages'
-    headers walked, not decoded)."""
-    return sum(t for t in _groups(Path(path), None, decode=False))
+    """The rows of the stream's complete row groups: those :func:`pieces` gives (every page
+    read, so that the count is what a reader gets; a stream is counted only at a close cut
+    short or a repair)."""
+    names = streamed_schema(path).names if has_record(path) else []
+    return sum(t.num_rows for t in pieces(path, names[:1])) if names else 0
 
 
 class _Unreadable(Exception):
@@ -121,6 +124,7 @@ class _Reader:
 
     def __init__(self, buf, pos: int, stop: int):
         self.b, self.p, self.stop = buf, pos, stop
+        self.depth = 0
 
     def _byte(self) -> int:
         if self.p >= self.stop:
@@ -173,6 +177,15 @@ class _Reader:
         raise _Unreadable(f"thrift type {t}")
 
     def struct(self) -> dict[int, object]:
+        self.depth += 1
+        if self.depth > _MAX_DEPTH:  # (a page header nests three deep: damaged bytes)
+            raise _Unreadable("structs nested too deep")
+        try:
+            return self._fields()
+        finally:
+            self.depth -= 1
+
+    def _fields(self) -> dict[int, object]:
         out: dict[int, object] = {}
         fid = 0
         while True:
@@ -184,9 +197,8 @@ class _Reader:
             out[fid] = self._value(t)
 
 
-def _column_chunk(r: _Reader, rows: int, codec: str, is_bool: bool, decode: bool = True) -> np.ndarray | None:
-    """A column chunk's values: its pages from ``r``'s position until ``rows`` values (with
-    ``decode`` False only the pages' headers are checked: None)."""
+def _column_chunk(r: _Reader, rows: int, codec: str, is_bool: bool) -> np.ndarray:
+    """A column chunk's values: its pages from ``r``'s position until ``rows`` values."""
     parts: list[np.ndarray] = []
     have = 0
     while have < rows:
@@ -197,7 +209,7 @@ def _column_chunk(r: _Reader, rows: int, codec: str, is_bool: bool, decode: bool
         start, r.p = r.p, r.p + size
         if r.p > r.stop:
             raise _Unreadable("page past the row group")
-        page = r.b[start:r.p] if decode else b""
+        page = r.b[start:r.p]
         if kind == _DATA_PAGE:
             d = h.get(5) or {}
             n, enc, levels, compressed = d.get(1), d.get(2), 0, True
@@ -210,8 +222,6 @@ def _column_chunk(r: _Reader, rows: int, codec: str, is_bool: bool, decode: bool
         if enc != _PLAIN or not isinstance(n, int) or n <= 0 or have + n > rows:
             raise _Unreadable("not a PLAIN page of this row group")
         have += n
-        if not decode:
-            continue
         body = page[levels:]
         if compressed and codec not in ("none", "uncompressed"):
             body = pa.decompress(body, decompressed_size=raw_size - levels, codec=codec, asbytes=True)
@@ -224,8 +234,6 @@ def _column_chunk(r: _Reader, rows: int, codec: str, is_bool: bool, decode: bool
             if len(body) < 8 * n:
                 raise _Unreadable("float page too short")
             parts.append(np.frombuffer(body, dtype="<f8", count=n).copy())
-    if not decode:
-        return None
     return parts[0] if len(parts) == 1 else np.concatenate(parts)
 
 
@@ -239,11 +247,7 @@ def _array(values: np.ndarray, is_bool: bool) -> pa.Array:
 def pieces(path: Path, columns: Sequence[str] | None = None) -> Iterator[pa.Table]:
     """The stream's complete row groups as tables, in order (``columns`` only, if given), as
     far as they can be read (module docstring)."""
-    yield from _groups(Path(path), columns, decode=True)
-
-
-def _groups(path: Path, columns: Sequence[str] | None, *, decode: bool):
-    """The complete row groups: tables, or (``decode`` False) their numbers of rows."""
+    path = Path(path)
     if not log_path(path).exists():
         return
     schema, codecs, groups = _read_log(path)
@@ -267,17 +271,14 @@ def _groups(path: Path, columns: Sequence[str] | None, *, decode: bool):
                 try:
                     for f in schema:
                         is_bool = f.type == pa.bool_()
-                        values = _column_chunk(r, rows, codecs.get(f.name, "none"), is_bool, decode)
-                        if decode and f.name in keep:
+                        values = _column_chunk(r, rows, codecs.get(f.name, "none"), is_bool)
+                        if f.name in keep:
                             cols[f.name] = _array(values, is_bool)
-                except _Unreadable:
+                except (_Unreadable, pa.ArrowException, ValueError):  # (a damaged page: a codec's error)
                     return
                 if r.p != end:
                     return  # (pages and log disagree: not this writer's row group)
                 pos = end
-                if not decode:
-                    yield rows
-                    continue
                 fields = [schema.field(n) for n in keep]
                 yield pa.Table.from_arrays([cols[n] for n in keep], schema=pa.schema(fields, metadata=schema.metadata))
 
