@@ -133,6 +133,26 @@ def test_kept_columns_stop_at_their_budget(tmp_path):
                           .column("displacement").to_numpy())
 
 
+def test_kept_columns_are_copies_read_as_views_up_to_the_exact_budget():
+    from smaexp.store.kept import KeptColumns
+    rng = np.random.default_rng(3)
+    kept = KeptColumns(["t", "y"], max_bytes=8 * 2 * 100)  # two columns, 100 rows
+    assert {k: v.size for k, v in kept.columns().items()} == {"t": 0, "y": 0}  # none added yet
+    blocks = [rng.normal(size=(2, n)) for n in (1, 37, 0, 50, 12)]  # 100 rows in all
+    for b in blocks:
+        src = {"t": b[0].copy(), "y": b[1].copy()}
+        kept.add(src)
+        src["t"][:] = np.nan  # the block's buffer used again: the kept rows are copies
+    cols = kept.columns()
+    assert np.array_equal(cols["t"], np.concatenate([b[0] for b in blocks]))
+    assert np.array_equal(cols["y"], np.concatenate([b[1] for b in blocks]))
+    assert np.shares_memory(cols["t"], kept.columns()["t"])  # read at the close: a view, no join
+    kept.add({"t": np.zeros(1), "y": np.zeros(1)})  # row 101: over the budget, dropped for good
+    assert kept.dropped and kept.columns() is None
+    kept.add({"t": np.zeros(1), "y": np.zeros(1)})
+    assert kept.columns() is None
+
+
 @pytest.mark.parametrize("durable", [True, False])
 def test_parts_are_fsynced_only_when_durable(tmp_path, monkeypatch, durable):
     synced: list[str] = []

@@ -39,6 +39,7 @@ from .parts import PartWriter, is_parquet, part_files, part_name, pieces, read_p
 from .reading import (PARTS, ROW_GROUP_ROWS, SIGNALS, channel_units, float_values, has_dataset,  # noqa: F401
                       iter_signals, last_value, load_signals, read_signals_table, signals_rows,
                       signals_schema)
+from .kept import KeptColumns
 from .streamed import GuardedStream, RowGroups, StreamedDataset, writer_options
 
 #: the parts of a closed dataset while a thread removes them (a leftover is removed by the repair)
@@ -137,8 +138,7 @@ class ParquetSink:
             self.run_dir, self.schema, sync=True, name=SIGNALS, row_group_rows=ROW_GROUP_ROWS,
             write_options=WRITE_OPTIONS, path=path, log=self.stream_only), strict=self.stream_only)
         keep = [n for n in self._keep if n in self.names]
-        self._kept: dict[str, list[np.ndarray]] | None = {n: [] for n in keep} if keep else None
-        self._kept_bytes = 0
+        self._kept = KeptColumns(keep, self._keep_bytes) if keep else None
 
     def write(self, block: Mapping[str, np.ndarray]) -> None:
         arrays = [np.asarray(block[n], dtype=np.float64) for n in self.names]
@@ -147,7 +147,7 @@ class ParquetSink:
                                       for n, a in zip(self.names, arrays)], schema=self.schema)
         self._stream.add(table)  # first: a part that fails leaves its rows in the stream
         if self._kept is not None:
-            self._keep_columns(dict(zip(self.names, arrays)))
+            self._kept.add(dict(zip(self.names, arrays)))
         if self.stream_only:
             self._counted()
         elif table.num_rows:
@@ -182,22 +182,12 @@ class ParquetSink:
         if part is not None:
             part.discard()
 
-    def _keep_columns(self, cols: Mapping[str, np.ndarray]) -> None:
-        n = len(next(iter(cols.values())))
-        self._kept_bytes += 8 * n * len(self._kept)
-        if self._kept_bytes > self._keep_bytes:
-            self._kept = None  # too long a run: the metrics read the file a row group at a time
-            return
-        for name, parts in self._kept.items():
-            parts.append(np.array(cols[name], dtype=np.float64))  # a copy: the block is not ours
-
     @property
     def kept(self) -> dict[str, np.ndarray] | None:
-        """The ``keep`` columns of every row written (None if they outgrew ``keep_bytes``, or
-        none was asked)."""
-        if self._kept is None:
-            return None
-        return {n: (np.concatenate(p) if p else np.empty(0)) for n, p in self._kept.items()}
+        """The ``keep`` columns of every row written, views of the sink's copies
+        (:class:`~smaexp.store.kept.KeptColumns`; None if they outgrew ``keep_bytes``, or none
+        was asked)."""
+        return self._kept.columns() if self._kept is not None else None
 
     def flush(self) -> None:
         if self.stream_only:  # the rows gathered so far into a row group of their own
