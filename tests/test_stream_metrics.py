@@ -59,6 +59,31 @@ def test_chunked_summary_equals_summary(cuts, skip, window, steps):
     _same(summary_chunks(_chunked(T, R, Y, cuts), **kw), M.summary(T, R, Y, **kw))
 
 
+@pytest.mark.filterwarnings("ignore:overflow encountered")
+@settings(max_examples=80, deadline=None)
+@given(data=st.lists(st.tuples(st.floats(allow_nan=True, allow_infinity=True),
+                               st.floats(allow_nan=True, allow_infinity=True)), min_size=1, max_size=40),
+       cuts=st.lists(st.integers(1, 39), max_size=6), skip=st.sampled_from([0.0, 0.05]))
+def test_chunks_all_finite_or_not_and_errors_that_overflow_equal_summary(data, cuts, skip):
+    """The chunked pass skips the copies of a chunk whose samples are all finite: the same
+    floats as summary() whatever the values, also where r - y of two finite values overflows
+    to inf (1e308 - -1e308) and where no sample at all is finite."""
+    r = np.array([a for a, _ in data])
+    y = np.array([b for _, b in data])
+    t = np.arange(r.size) * 0.01
+    _same(summary_chunks(_chunked(t, r, y, cuts), skip=skip), M.summary(t, r, y, skip=skip))
+
+
+@pytest.mark.filterwarnings("ignore:overflow encountered")
+def test_an_overflowing_error_counts_as_summary_counts_it():
+    t = np.arange(4) * 0.1
+    r = np.array([1e308, 1.0, 2.0, 3.0])
+    y = np.array([-1e308, 1.5, 2.0, 2.0])  # every sample finite; r - y = inf at the first
+    got = summary_chunks(_chunked(t, r, y, []))
+    assert got["max_error"] == math.inf and got["n_samples"] == 4
+    _same(got, M.summary(t, r, y))
+
+
 def test_steps_that_cross_many_chunks_and_chunks_holding_many_steps():
     t, r, y = _staircase_run(n=3000, dt=0.02, seed=3)
     for cuts in (range(1, 3000), [1499], range(0, 3000, 7)):   # one sample a chunk; two; many

@@ -33,13 +33,14 @@ _LOW, _HIGH = 0.1, 0.9  # rise_time's defaults, as summary uses them
 
 def _inside_chunks(chunks: Chunks, window, skip) -> Iterator[tuple[np.ndarray, np.ndarray, np.ndarray]]:
     """The samples inside the window (not yet filtered for finiteness), chunk by chunk."""
+    M._check_window(window, skip)
     t_first = None
     for t, r, y in chunks():
         t, r, y = M._arrays(t, r, y)
         if t_first is None and t.size:
             t_first = t[0]
-        inside, _ = M._select(t, r, y, window, skip, t_first=t_first)
-        if inside.all():
+        inside = M._inside(t, window, skip, t_first=t_first)
+        if inside is None or inside.all():
             yield t, r, y
         elif inside.any():
             yield t[inside], r[inside], y[inside]
@@ -62,12 +63,13 @@ def summary_chunks(chunks: Chunks, window=None, skip: float = 0.0, steps: bool =
     for t, r, y in _inside_chunks(chunks, window, skip):
         n_inside += t.size
         finite = np.isfinite(r) & np.isfinite(y)
-        e = r[finite] - y[finite]
+        every = bool(finite.all())  # (the usual case: no copies of the chunk)
+        e = r - y if every else r[finite] - y[finite]
         if e.size:
             e1.add(e)
             e2.add(e * e)
-            mx = max(mx, float(np.max(np.abs(e))))
-            tt = t[finite]
+            mx = max(mx, float(np.max(e)), -float(np.min(e)))  # max |e|, exactly
+            tt = t if every else t[finite]
             t_used[0] = tt[0] if t_used[0] is None else t_used[0]
             t_used[1] = tt[-1]
         if steps:

@@ -71,19 +71,28 @@ def _check_window(window, skip) -> None:
         raise ValueError(f"skip must be >= 0 s, got {skip!r}")
 
 
-def _select(t, r, y, window, skip, t_first=None):
-    """Mask of the samples inside the window; and the finite ones among them. ``skip``
-    counts from ``t_first`` (default ``t[0]``: the data's first sample)."""
-    _check_window(window, skip)
-    inside = np.ones(t.shape, dtype=bool)
+def _inside(t, window, skip, t_first=None):
+    """Mask of the samples inside the window, or None when every sample is (no window, no
+    skip). ``skip`` counts from ``t_first`` (default ``t[0]``: the data's first sample)."""
+    inside = None
     if window is not None:
         t0, t1 = window
-        inside &= (t >= t0) & (t <= t1)
+        inside = (t >= t0) & (t <= t1)
     if skip:
         if t_first is None and len(t):
             t_first = t[0]
         if t_first is not None:
-            inside &= t >= t_first + skip
+            after = t >= t_first + skip
+            inside = after if inside is None else inside & after
+    return inside
+
+
+def _select(t, r, y, window, skip, t_first=None):
+    """Mask of the samples inside the window; and the finite ones among them (:func:`_inside`)."""
+    _check_window(window, skip)
+    inside = _inside(t, window, skip, t_first)
+    if inside is None:
+        inside = np.ones(t.shape, dtype=bool)
     finite = inside & np.isfinite(r) & np.isfinite(y)
     return inside, finite
 
