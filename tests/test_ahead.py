@@ -8,11 +8,12 @@ import multiprocessing
 from pathlib import Path
 
 import numpy as np
+from hypothesis import given, strategies as st
 
 from smaexp.build import build
 from smaexp.compiled.executor import CompiledSteps
 from smaexp.loop import ahead
-from smaexp.loop.runner import StopFlag, run_loop
+from smaexp.loop.runner import TAPER_ROWS, StopFlag, block_end, run_loop
 from smaexp.loop.steps import PythonSteps
 from smaexp.spec import load_spec
 from test_compiled import MemorySink, _same
@@ -37,13 +38,33 @@ def _run(cls, *, duration=9.0, block_rows=4096, max_block_wall_s=0.1, prefetch=N
 
 
 def test_the_compiled_loop_gives_the_same_bits_with_and_without_work_ahead():
-    # 9 s in blocks of 4096 steps: three blocks and a short one, the sensors' normals drawn
-    # ahead in chunks of 4096 across block edges
+    # 9 s in blocks of 4096 steps: one whole block, then the last 2 x 4096 steps in halving ones
+    # (runner.block_end: 2452, 1226, 1024, 202), the sensors' normals drawn ahead in chunks of
+    # 4096 across block edges
     on, n_on = _run(CompiledSteps, prefetch=True)
     off, n_off = _run(CompiledSteps, prefetch=False)
-    assert n_on == n_off == 3
+    assert n_on == n_off == 5
     _same(on, off)
     assert np.std(on["temperature"] - on["temperature_true"]) > 0  # the noise is there
+
+
+@given(n=st.integers(0, 300_000), block=st.integers(1, 70_000))
+def test_blocks_cover_the_run_and_only_its_last_two_blocks_worth_halve(n, block):
+    """runner.block_end: the blocks tile [0, n); before the last 2 x block steps every block is
+    whole; after, each is half of what is left, none shorter than TAPER_ROWS but the last; a
+    block of at most TAPER_ROWS (the Python loop's 1000) is never cut."""
+    ends, k = [], 0
+    while k < n:
+        k1 = block_end(k, n, block)
+        assert k < k1 <= n and k1 - k <= block
+        if n - k >= 2 * block or block <= TAPER_ROWS:
+            assert k1 - k == min(block, n - k)
+        else:
+            assert k1 - k == min(n - k, max(TAPER_ROWS, (n - k) // 2))
+        ends.append(k1)
+        k = k1
+    assert ends == sorted(set(ends)) and (not ends or ends[-1] == n)
+    assert len(ends) <= -(-n // max(block, 1)) + 2 + max(block // TAPER_ROWS, 1).bit_length()
 
 
 class _Chunked(PythonSteps):

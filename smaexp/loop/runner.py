@@ -136,6 +136,21 @@ def channels_of(reference_unit: str, plant: Plant, controller: Controller) -> li
     return chans
 
 
+#: the blocks of a run's last ``2 * block_rows`` steps halve down to this many rows (where the
+#: blocks are longer): the sinks' writer thread works on a block while the next is taken, and
+#: what it has left when the loop ends (the last block) is the close's to wait for
+TAPER_ROWS = 1024
+
+
+def block_end(k: int, n: int, block: int) -> int:
+    """The end of the block of at most ``block`` steps starting at step ``k`` of ``n``: the last
+    ``2 * block`` steps go in blocks of half of what is left, down to ``TAPER_ROWS``."""
+    left = n - k
+    if block > TAPER_ROWS and left < 2 * block:
+        return k + min(left, max(TAPER_ROWS, left // 2))
+    return min(k + block, n)
+
+
 def run_loop(*, reference, dt: float, plant: Plant, controller: Controller,
              safety: Any, sinks: Sequence[Sink], seed: int | None, n_steps: int | None = None,
              stop: StopFlag | None = None, block_rows: int = 1000, max_block_wall_s: float = 0.1,
@@ -206,14 +221,15 @@ def run_loop(*, reference, dt: float, plant: Plant, controller: Controller,
         t_start = t_block = time.perf_counter()
         bad = None
         while k < n:
-            k1 = min(k + block, n)
+            k1 = block_end(k, n, block)
             if next_ref is not None and next_ref[:2] == (k, k1):
                 r = next_ref[2].result()
             else:  # (none, or for a block that ended early: it starts elsewhere)
                 r = refs.values(k, k1)
             r0, next_ref = k, None
             if prefetch and k1 < n:
-                next_ref = (k1, min(k1 + block, n), submit_ahead(refs.values, k1, min(k1 + block, n)))
+                k2 = block_end(k1, n, block)
+                next_ref = (k1, k2, submit_ahead(refs.values, k1, k2))
             bad = first_not_finite(r)
             if bad is not None:  # run up to it, then fail
                 k1 = k + bad
