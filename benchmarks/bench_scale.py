@@ -16,8 +16,9 @@ memory against run length.
    over the children's CPU time, and the loop's own factor (meta.json
    ``loop.real_time_factor``). Targets: the PI sine (``thesis/sine_pi.yaml``) >= 0.5x the C
    loop, KP + PI (``thesis-rig/sine_kp_pi.yaml``) >= 1000x, the thesis's adaptive KP
-   (``thesis-rig/sine_kp_thesis.yaml``, K = 10) >= 2000x; also the K = 19 inverse KP of the
-   Flexinol suite (``thesis/sine_kp.yaml``, issue 12's 300x). Each spec runs on the compiled
+   (``thesis-rig/sine_kp_thesis.yaml``, K = 10) >= 2000x; also the adaptive inverse KP of
+   the Flexinol suite (``thesis/sine_kp.yaml``: K = 19 until issue 18's tuning chose the K = 10
+   fit; issue 12's 300x). Each spec runs on the compiled
    executor when it covers it (``--set outputs.executor=compiled``), else on the Python one
    (said in the table); ``--no-python`` leaves out the Python executor's own factors of the
    PI sine and the adaptive KP.
