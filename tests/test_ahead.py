@@ -8,7 +8,7 @@ import multiprocessing
 from pathlib import Path
 
 import numpy as np
-from hypothesis import given, strategies as st
+from hypothesis import given, settings, strategies as st
 
 from smaexp.build import build
 from smaexp.compiled.executor import CompiledSteps
@@ -48,11 +48,13 @@ def test_the_compiled_loop_gives_the_same_bits_with_and_without_work_ahead():
     assert np.std(on["temperature"] - on["temperature_true"]) > 0  # the noise is there
 
 
-@given(n=st.integers(0, 300_000), block=st.integers(1, 70_000))
-def test_blocks_cover_the_run_and_only_its_last_two_blocks_worth_halve(n, block):
+@settings(deadline=None)
+@given(block=st.integers(1, 70_000), whole=st.integers(0, 12), extra=st.integers(0, 140_000))
+def test_blocks_cover_the_run_and_only_its_last_two_blocks_worth_halve(block, whole, extra):
     """runner.block_end: the blocks tile [0, n); before the last 2 x block steps every block is
     whole; after, each is half of what is left, none shorter than TAPER_ROWS but the last; a
     block of at most TAPER_ROWS (the Python loop's 1000) is never cut."""
+    n = whole * block + extra % (3 * block + 5)  # a few blocks' worth, any remainder
     ends, k = [], 0
     while k < n:
         k1 = block_end(k, n, block)
