@@ -1,4 +1,6 @@
-"""Errors a user can cause. The CLI prints each as one line and exits with code 2.
+"""Errors a user can cause. The CLI prints each as one line and exits with its ``exit_code``: 2
+(a user error), or 1 for :class:`RunFilesError` (the system's doing: a run's files could not be
+written).
 
 A traceback reaching the user is always a bug: anything a user can get wrong (a spec, a data
 file, a model file, a command-line value) raises a subclass of :class:`SmaexpError` with the
@@ -12,8 +14,10 @@ class SmaexpError(Exception):
     """Base of every user-facing error.
 
     ``file``, ``line`` and ``key`` locate the problem; ``message`` says what was expected.
-    ``str(err)`` is the one line the CLI prints.
+    ``str(err)`` is the one line the CLI prints; ``exit_code`` the command's exit code.
     """
+
+    exit_code = 2
 
     def __init__(self, message: str, *, file: str | None = None, line: int | None = None,
                  key: str | None = None):
@@ -54,6 +58,13 @@ class SpecError(SmaexpError, ValueError):
 
 class DataFileError(SmaexpError, OSError):
     """A dataset, reference table or recorded run that is missing, unreadable or malformed."""
+
+
+class RunFilesError(SmaexpError, OSError):
+    """A run's files could not be written (a full disk) where the run itself could not say so
+    in its meta.json: the CLI exits 1, as for any run that failed."""
+
+    exit_code = 1
 
 
 class ModelFileError(SmaexpError, ValueError):

@@ -2,12 +2,30 @@
 
 from __future__ import annotations
 
+import errno
 import json
 import math
 import os
 import tempfile
 from pathlib import Path
 from typing import Any, Callable
+
+
+#: what a lab user is told for the system's errors that a run's files meet most (a full disk
+#: first); the system's own text follows in brackets
+_OS_REASONS = {errno.ENOSPC: "the disk is full", errno.EDQUOT: "the disk quota is used up",
+               errno.EROFS: "the file system is read-only", errno.EIO: "the disk failed to read or write"}
+
+
+def os_reason(exc: OSError) -> str:
+    """One readable line for an OSError from writing or reading files: ``the disk is full (No
+    space left on device)`` for ENOSPC, whoever raised it (pyarrow's own text, "Error writing
+    bytes to file. Detail: [errno 28] ...", is replaced by the system's); else the system's
+    text for its errno, else the error's own."""
+    code = getattr(exc, "errno", None)
+    text = os.strerror(code) if isinstance(code, int) and code > 0 else (exc.strerror or str(exc))
+    what = _OS_REASONS.get(code)
+    return f"{what} ({text})" if what else text
 
 
 def _file_mode() -> int:

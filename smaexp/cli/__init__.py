@@ -136,12 +136,14 @@ def _main(app: typer.Typer, argv: list[str] | None) -> int:
         return code if isinstance(code, int) else (0 if code is None else 1)
     except SmaexpError as err:
         _print_error(err)
-        return 2
+        return err.exit_code
     except KeyboardInterrupt:
         typer.echo("interrupted", err=True)
         return 130
     except OSError as err:  # the system's doing (disk full, I/O error): one line, not a traceback
+        from ..fileio import os_reason
+
         where = f" ({err.filename})" if getattr(err, "filename", None) else ""
-        typer.echo(f"error: {err.strerror or err}{where}", err=True)
+        typer.echo(f"error: {os_reason(err)}{where}", err=True)
         return 1
     return 0

@@ -12,6 +12,7 @@ import os
 from typing import Any
 
 from ..errors import DataFileError, SmaexpError
+from ..fileio import os_reason
 from ..store.artifacts import WEIGHTS_FILE, WEIGHTS_PARTS
 from ..store.catalog import (PARTS, PARTS_DONE, SIGNALS, SPEC, compact, effective_status, list_runs, now_iso,
                              read_meta, signals_rows, write_meta)
@@ -29,7 +30,7 @@ def repair(run_dir: Path) -> dict[str, Any]:
     run_dir = Path(run_dir)
     meta = read_meta(run_dir)
     status = effective_status(meta)
-    if status in ("running", "completed") or not (run_dir / PARTS).is_dir():
+    if status in ("running", "completed") or not _has_parts(run_dir):
         raise SmaexpError(f"run is {status} with no parts to merge: nothing to repair", file=str(run_dir))
     new_status = "aborted" if status == "incomplete" else status
     for name in (SIGNALS, WEIGHTS_FILE):  # a streamed file without its footer
@@ -43,8 +44,8 @@ def repair(run_dir: Path) -> dict[str, Any]:
         n = signals_rows(run_dir)
     except DataFileError:
         n = 0
-    note = (f"the run's process ended without closing the run (killed or crashed); repaired by "
-            f"`smaexp runs --repair`: {n} samples recovered, metrics over those")
+    note = (f"the run's process ended without closing the run (killed, crashed, or its disk full); "
+            f"repaired by `smaexp runs --repair`: {n} samples recovered, metrics over those")
     if status == "incomplete":
         meta["reason"] = f"{meta['reason']}; {note}" if meta.get("reason") else note
     meta.update(status=new_status, n_samples=n, repaired_time=now_iso(),
@@ -55,6 +56,12 @@ def repair(run_dir: Path) -> dict[str, Any]:
     note_metrics(meta)
     write_meta(run_dir, meta)
     return meta
+
+
+def _has_parts(run_dir: Path) -> bool:
+    """Parts of the dataset, or of the weights (a repair that failed after merging the dataset,
+    a full disk, left those)."""
+    return (run_dir / PARTS).is_dir() or (run_dir / WEIGHTS_PARTS).is_dir()
 
 
 #: how :func:`repair_all` starts the line of a run it cannot repair
@@ -71,8 +78,14 @@ def repair_all(data_root: str | os.PathLike) -> list[str]:
             has = [n for n in (SIGNALS, PARTS, SPEC) if (d / n).exists()]
             kept = f"; its files ({', '.join(has)}) are left as they are" if has else "; the folder holds no rows"
             lines.append(f"{CANNOT_REPAIR}{r['run_id']}: {r['reason']}{kept}")
-        elif r["status"] in ("incomplete", "aborted", "failed") and (d / PARTS).is_dir():
-            m = repair(d)
+        elif r["status"] in ("incomplete", "aborted", "failed") and _has_parts(d):
+            try:
+                m = repair(d)
+            except OSError as exc:  # (a DataFileError is an OSError: a part it cannot read)
+                why = str(exc) if isinstance(exc, SmaexpError) else os_reason(exc)
+                lines.append(f"{CANNOT_REPAIR}{r['run_id']}: {why}; what it did not merge is left as it "
+                             f"is (nothing is lost: run the repair again once that is mended)")
+                continue
             lines.append(f"repaired {r['run_id']}: {m['status']}, {m['n_samples']} samples")
     if not lines:
         lines.append("nothing to repair: no run left rows in parts or a broken meta.json")

@@ -16,11 +16,11 @@ from typing import Any, Callable
 
 from .. import __version__
 from ..build import Built, build
-from ..errors import DataFileError, SmaexpError
+from ..errors import DataFileError, RunFilesError, SmaexpError
 from ..spec import LoadedSpec
 from ..store import provenance, catalog as store
 from ..store.artifacts import WeightsWriter, has_artifacts, write_artifacts
-from ..fileio import atomic_write_text
+from ..fileio import atomic_write_text, os_reason
 from ..loop.realtime import OffloadedSink, pacer_for
 from ..loop.runner import LoopResult, StopFlag, interrupts, run_loop
 from .scoring import metric_columns, note_metrics, tracking_metrics
@@ -228,15 +228,17 @@ def _execute(loaded, data_root, rerun, on_block, built, flag: StopFlag, on_note=
         store.write_meta(run_dir, meta)
         result = result or LoopResult("aborted", meta["reason"], parquet_rows, 0.0)
     except OSError as exc:  # the disk filled or failed while closing: say so in the meta if we can
-        reason = f"could not write the run's files ({exc.strerror or exc})"
+        reason = f"could not write the run's files: {os_reason(exc)}"
         _keep_parts(parquet, weights)
         meta.update(status="failed", end_time=store.now_iso(), n_samples=parquet.rows_written,
                     reason=(result.reason + "; " if result and result.reason else "") + reason)
         try:
             store.write_meta(run_dir, meta)
         except OSError:
-            raise DataFileError(f"{reason}; meta.json could not be updated either, the run stays "
-                                f"'running' until `smaexp runs --repair`", file=str(run_dir)) from None
+            raise RunFilesError(f"{reason}; the {parquet.rows_written} rows on disk are kept, but "
+                                f"meta.json could not be updated either (the run is listed as "
+                                f"incomplete): free space, then `smaexp runs --repair` closes it",
+                                file=str(run_dir)) from None
         result = LoopResult("failed", meta["reason"], result.n_steps if result else 0,
                             result.wall_s if result else 0.0)
     return RunOutcome(run_id=run_id, run_dir=run_dir, meta=meta, result=result)
